@@ -1,0 +1,71 @@
+"""Atomic file writing and the never-overwrite-the-input rule."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from .._errors import OverwriteError
+
+__all__ = ["atomic_write", "refuse_input_overwrite"]
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def refuse_input_overwrite(motions: Sequence[Any], path: Path, *, overwrite: bool = True) -> None:
+    """Raise :class:`OverwriteError` if ``path`` is the source file of any motion."""
+    for m in motions:
+        src = m.meta.get("source") if hasattr(m, "meta") else None
+        if src and (_same(Path(src), path) or Path(src).resolve() == path.resolve()):
+            raise OverwriteError(
+                f"{path}: this is the input file the motion was read from; "
+                "write to a different file name (skelfix never overwrites its input)"
+            )
+    if not overwrite and path.exists():
+        raise OverwriteError(f"{path}: the file exists; choose another name or allow overwriting")
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike[str], mode: str = "w", **open_kw: Any) -> Iterator[IO[Any]]:
+    """Open a temporary file beside ``path``; on success rename it onto ``path``.
+
+    On any error the temporary file is removed and ``path`` is left as it was.
+    """
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, mode, **open_kw) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary path beside ``path`` for libraries that write by file name (ezc3d)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=p.suffix, dir=p.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, p)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
