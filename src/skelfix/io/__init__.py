@@ -58,6 +58,7 @@ _MODULES = (
     "c3d",
     "trc",
     "generic_csv",
+    "gltf",
 )
 
 
