@@ -15,16 +15,18 @@ Rules every reader and writer follows:
 from __future__ import annotations
 
 import os
+import struct
+import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import import_module
 from pathlib import Path
 from typing import Any
 
-from .._errors import FileFormatError, ParameterError
+from .._errors import DataError, FileFormatError, MissingDependencyError, ParameterError
 from ..motion import Motion
 
-__all__ = ["read", "write", "register", "formats", "FormatSpec", "detect_format"]
+__all__ = ["read", "write", "register", "formats", "FormatSpec", "detect_format", "example_path"]
 
 Reader = Callable[..., "Motion | list[Motion]"]
 Writer = Callable[..., None]
@@ -181,7 +183,30 @@ def read(path: str | os.PathLike[str], /, *, format: str = "auto", **options: An
         raise FileFormatError(p, "the file is empty", fix="check that the export finished")
     reader = _REGISTRY[name].reader
     assert reader is not None
-    return reader(p, **options)
+    try:
+        return reader(p, **options)
+    except (FileFormatError, ParameterError, MissingDependencyError, OSError):
+        raise
+    except (DataError, ValueError, IndexError, KeyError, EOFError, UnicodeDecodeError,
+            struct.error, zlib.error, RuntimeError) as e:
+        # safety net: a reader should raise FileFormatError itself; never let a parser error escape
+        detail = str(e).split("\n")[0][:200] or type(e).__name__
+        raise FileFormatError(
+            p, f"could not be read as {name} ({detail})",
+            fix=f"check that the file is a complete {_REGISTRY[name].description} export, "
+                "or pass format=...",
+        ) from e
+
+
+def example_path() -> Path:
+    """Path of the bundled example recording (a real Azure Kinect clip of squats, MIT licence).
+
+    >>> example_path().name
+    'example_azure_squats.csv.gz'
+    """
+    from importlib.resources import files
+
+    return Path(str(files("skelfix") / "data" / "example_azure_squats.csv.gz"))
 
 
 def write(motion: Motion | Sequence[Motion], path: str | os.PathLike[str], /, *,
@@ -190,19 +215,29 @@ def write(motion: Motion | Sequence[Motion], path: str | os.PathLike[str], /, *,
 
     The file is written atomically (temporary file, then rename). Writing onto the file a motion
     was read from is refused with :class:`~skelfix.OverwriteError`; ``overwrite=False`` also
-    refuses any existing file.
+    refuses any existing file. With ``format="auto"`` the format follows the suffix; a ``.csv``
+    or ``.csv.gz`` motion read from a tracker's CSV layout (e.g. Azure Kinect) is written back in
+    that layout, any other goes to the generic wide CSV.
     """
     _load()
     from ._atomic import refuse_input_overwrite
 
     p = Path(path)
-    name = detect_format(p, for_writing=True) if format == "auto" else format
+    motions = [motion] if isinstance(motion, Motion) else list(motion)
+    if format == "auto":
+        name = detect_format(p, for_writing=True)
+        # a CSV read in a tracker's own CSV layout is written back in that layout
+        own = motions[0].meta.get("format") if motions else None
+        if (_suffix(p) in (".csv", ".csv.gz") and own in _REGISTRY and _REGISTRY[own].writer
+                and _suffix(p) in _REGISTRY[own].suffixes):
+            name = str(own)
+    else:
+        name = format
     if name not in _REGISTRY or _REGISTRY[name].writer is None:
         raise ParameterError(
             f"The 'format' parameter of write must be 'auto' or one of "
             f"{sorted(n for n, s in _REGISTRY.items() if s.writer)}. Got {format!r} instead."
         )
-    motions = [motion] if isinstance(motion, Motion) else list(motion)
     refuse_input_overwrite(motions, p, overwrite=overwrite)
     writer = _REGISTRY[name].writer
     assert writer is not None
