@@ -1,0 +1,128 @@
+"""KERAAL text files: Kinect v2 skeletons and Vicon/ART rigid-target recordings.
+
+Both are space-separated floats, one frame per line, no header, no time stamps
+(``readme_files_format.txt`` of the KERAAL dataset):
+
+* Kinect: 175 values = 25 joints × ``x y z qx qy qz qw``, Kinect SDK 2.0 JointType order,
+  metres → the ``kinect_v2`` skeleton; default rate 30 Hz;
+* Vicon: 119 values = 17 ART rigid targets × ``x y z qx qy qz qw`` in millimetres → a generic marker
+  skeleton (no hierarchy) of the 17 target names; default rate 60 Hz (about twice the Kinect's
+  frame count for the same trial; the dataset does not state it).
+
+The rate is the ``fps`` option; the default is recorded as ``meta['fps_assumed']``. A Motion holds
+positions only: read the quaternions (xyzw in the file) with :func:`read_keraal_orientations`. A joint at exactly (0, 0, 0) reads as NaN.
+There is no tracking state, so ``confidence`` is None.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._errors import FileFormatError, ParameterError
+from ..motion import Motion
+from ..skeleton import Skeleton
+from ..skeletons import get as get_skeleton
+from . import FormatSpec, register
+from ._common import base_meta, check_finite_or_nan, parse_floats, read_lines
+
+__all__ = ["read_keraal", "read_keraal_orientations", "VICON_TARGETS"]
+
+VICON_TARGETS = (
+    "RightForearm", "LeftForearm", "RightArm", "LeftArm", "Chest", "RightThigh", "LeftThigh",
+    "RightShoulder", "LeftShoulder", "RightHand", "LeftHand", "RightFoot", "LeftFoot", "Hips",
+    "Head", "RightTibia", "LeftTibia",
+)  # fmt: skip
+
+_LAYOUTS = {175: "kinect", 119: "vicon"}
+
+
+def _sniff(head: bytes) -> bool:
+    first = head.split(b"\n", 1)[0].split()
+    if len(first) not in _LAYOUTS:
+        return False
+    try:
+        [float(x) for x in first]
+    except ValueError:
+        return False
+    return True
+
+
+def _table(p: Path) -> tuple[NDArray[np.float64], str, list[int]]:
+    lines = read_lines(p, what="a KERAAL text file")
+    rows, line_no = [], []
+    ncol = None
+    for i, line in enumerate(lines, start=1):
+        cells = line.split()
+        if not cells:
+            continue
+        if ncol is None:
+            if len(cells) not in _LAYOUTS:
+                raise FileFormatError(p, f"{len(cells)} values per line; KERAAL Kinect files have 175 "
+                                      "(25 x 7) and Vicon files 119 (17 x 7)", where=f"line {i}",
+                                      fix="this is not a KERAAL file; check the file or pass format=...")
+            ncol = len(cells)
+        if len(cells) != ncol:
+            cut = " (the file looks truncated)" if i == len(lines) else ""
+            raise FileFormatError(p, f"{len(cells)} values where line 1 has {ncol}{cut}", where=f"line {i}",
+                                  fix="the file is damaged or cut short; re-export it or delete the line")
+        rows.append(parse_floats(p, cells, line=i))
+        line_no.append(i)
+    if ncol is None:
+        raise FileFormatError(p, "the file is empty", fix="check that the export finished")
+    data = np.vstack(rows)
+    check_finite_or_nan(p, data, line_no)
+    return data, _LAYOUTS[ncol], line_no
+
+
+def read_keraal(path: str | Path, /, *, fps: float | None = None) -> Motion:
+    """Read a KERAAL Kinect (25 joints, m) or Vicon (17 targets, mm) text file.
+
+    Parameters
+    ----------
+    path
+        The file; never modified.
+    fps
+        Frame rate; default 30 Hz (Kinect) or 60 Hz (Vicon), recorded as ``meta['fps_assumed']``.
+    """
+    if fps is not None and not (isinstance(fps, int | float) and fps > 0):
+        raise ParameterError(f"The 'fps' parameter of read must be a float > 0. Got {fps!r} instead.")
+    p = Path(path)
+    data, kind, _ = _table(p)
+    n = len(data)
+    j = data.reshape(n, -1, 7)
+    if kind == "kinect":
+        pos, sk, units, device, rate = j[..., :3].copy(), get_skeleton("kinect_v2"), "m", "kinect_v2", 30.0
+    else:
+        pos = j[..., :3] / 1000.0
+        sk = Skeleton.generic("keraal_vicon", VICON_TARGETS)
+        units, device, rate = "mm", "vicon_art", 60.0
+    pos[(j[..., :3] == 0).all(axis=-1)] = np.nan
+    assumed = fps is None
+    rate = float(fps) if fps is not None else rate
+    meta = base_meta(p, format="keraal", device=device, units=units, fps=rate, fps_assumed=assumed)
+    return Motion(positions=pos, time=np.arange(n) / rate, skeleton=sk, meta=meta)
+
+
+def read_keraal_orientations(path: str | Path, /) -> NDArray[np.float64]:
+    """The per-joint quaternions of a KERAAL file as ``(n_frames, n_joints, 4)`` **wxyz**.
+
+    All-zero quaternions (joints without orientation, e.g. Kinect leaf joints) are returned as NaN.
+    """
+    p = Path(path)
+    data, _, _ = _table(p)
+    q = data.reshape(len(data), -1, 7)[..., 3:]
+    wxyz = np.concatenate([q[..., 3:4], q[..., :3]], axis=-1)
+    wxyz[(wxyz == 0).all(axis=-1)] = np.nan
+    return wxyz
+
+
+register(FormatSpec(
+    name="keraal",
+    suffixes=(".txt", ".txt.gz"),
+    description="KERAAL Kinect v2 (25 x x y z qx qy qz qw, m) or Vicon ART (17 targets, mm) text",
+    reader=read_keraal,
+    sniff=_sniff,
+))

@@ -1,0 +1,128 @@
+"""Kinect v1 CSV of the PRECOG dataset: 20 joints, no time stamps.
+
+Layout::
+
+    HipCenter; Spine; ShoulderCenter; Head; ...; FootRight
+    0.1756747 -0.01422022 2.907105;0.1819479 0.04701282 2.967159;...;0
+
+Line 1 holds the joint names separated by ``;`` (Kinect v1 NUI order); each following line is 20
+``x y z`` fields (metres, camera space) separated by ``;``, then the integer action label. There are
+no time stamps: time is ``arange(n) / fps`` with ``fps`` = 30 by default (the Kinect v1 rate,
+``meta['fps_assumed']``). The action labels are kept as ``meta['labels']``. A joint at exactly
+(0, 0, 0) has no position (the SDK writes zeros when it lost the body) and reads as NaN.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .._errors import FileFormatError, ParameterError
+from ..motion import Motion
+from ..skeleton import Skeleton
+from ..skeletons import get as get_skeleton
+from . import FormatSpec, register
+from ._atomic import atomic_write
+from ._common import base_meta, check_finite_or_nan, parse_floats, read_lines
+
+__all__ = ["read_kinect_v1_csv", "write_kinect_v1_csv"]
+
+
+def _sniff(head: bytes) -> bool:
+    cells = [c.strip() for c in head.split(b"\n", 1)[0].split(b";") if c.strip()]
+    return len(cells) >= 2 and all(c.replace(b"_", b"").isalnum() and c[:1].isalpha() for c in cells)
+
+
+def read_kinect_v1_csv(path: str | Path, /, *, fps: float = 30.0) -> Motion:
+    """Read a PRECOG Kinect v1 CSV.
+
+    Parameters
+    ----------
+    path
+        The file; never modified.
+    fps
+        The frame rate (the file has no time stamps); default 30 Hz.
+    """
+    if not (isinstance(fps, int | float) and fps > 0):
+        raise ParameterError(f"The 'fps' parameter of read must be a float > 0. Got {fps!r} instead.")
+    p = Path(path)
+    lines = read_lines(p, what="a Kinect v1 CSV")
+    names = [s.strip() for s in lines[0].split(";") if s.strip()]
+    ref = get_skeleton("kinect_v1")
+    try:
+        idx = [ref.index(n) for n in names]
+    except Exception:  # noqa: BLE001
+        idx = []
+    if idx == list(range(ref.n_joints)):
+        sk = ref
+    else:
+        if not names or any(" " in n for n in names):
+            raise FileFormatError(p, "line 1 is not a list of joint names separated by ';'", where="line 1",
+                                  fix="this is not a PRECOG Kinect v1 CSV; check the file or pass format=...")
+        sk = Skeleton.generic("markers", names)
+    nj = len(names)
+    rows, labels, line_no = [], [], []
+    for i, line in enumerate(lines[1:], start=2):
+        s = line.strip()
+        if not s:
+            continue
+        cells = s.split(";")
+        if len(cells) not in (nj, nj + 1):
+            cut = " (the file looks truncated)" if i == len(lines) else ""
+            raise FileFormatError(p, f"{len(cells)} ';'-fields where the header names {nj} joints "
+                                  f"(+ label){cut}", where=f"line {i}",
+                                  fix="the file is damaged or cut short; re-export it or delete the line")
+        vals = []
+        for k, c in enumerate(cells[:nj]):
+            xyz = c.split()
+            if len(xyz) != 3:
+                raise FileFormatError(p, f"joint {names[k]} has {len(xyz)} numbers, not 'x y z'",
+                                      where=f"line {i}, field {k + 1}", fix="the file is damaged; re-export it")
+            vals.append(parse_floats(p, xyz, line=i, first_col=3 * k + 1))
+        rows.append(np.stack(vals))
+        lab = cells[nj].strip() if len(cells) > nj else ""
+        try:
+            labels.append(int(lab) if lab else -1)
+        except ValueError:
+            raise FileFormatError(p, f"action label {lab[:20]!r} is not an integer", where=f"line {i}",
+                                  fix="the file is damaged; re-export it") from None
+        line_no.append(i)
+    if not rows:
+        raise FileFormatError(p, "the header is there but no frames follow", where="line 2",
+                              fix="check that the recording finished")
+    pos = np.stack(rows)
+    check_finite_or_nan(p, pos.reshape(len(pos), -1), line_no)
+    pos[(pos == 0).all(axis=-1)] = np.nan
+    meta = base_meta(p, format="kinect_v1_csv", device="kinect_v1", units="m", fps=float(fps),
+                     fps_assumed=True, labels=labels)
+    return Motion(positions=pos, time=np.arange(len(pos)) / float(fps), skeleton=sk, meta=meta)
+
+
+def write_kinect_v1_csv(motion: Motion | Sequence[Motion], path: str | Path, /) -> None:
+    """Write the PRECOG layout (names line, ``x y z`` fields, label; missing joints as 0 0 0)."""
+    p = Path(path)
+    if not isinstance(motion, Motion):
+        raise FileFormatError(p, "the Kinect v1 CSV holds one body", fix="write one Motion per file")
+    labels = list(motion.meta.get("labels", ()))
+    if len(labels) != motion.n_frames:
+        labels = [0] * motion.n_frames
+    pos = np.where(np.isnan(motion.positions), 0.0, motion.positions)
+    out = ["; ".join(motion.joints) + "\n"]
+    for f in range(motion.n_frames):
+        fields = [" ".join(repr(float(v)) for v in pos[f, j]) for j in range(motion.n_joints)]
+        out.append(";".join([*fields, str(int(labels[f]))]) + "\n")
+    with atomic_write(p, "w", encoding="ascii", newline="") as fh:
+        fh.writelines(out)
+
+
+register(FormatSpec(
+    name="kinect_v1_csv",
+    suffixes=(".csv", ".csv.gz"),
+    description="Kinect v1 PRECOG CSV (joint-name header, 'x y z' fields, action label; no time)",
+    reader=read_kinect_v1_csv,
+    writer=write_kinect_v1_csv,
+    sniff=_sniff,
+    priority=4,
+))
