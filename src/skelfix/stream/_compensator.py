@@ -1,0 +1,577 @@
+"""The online compensator: repaired frames from a running tracker, delayed by exactly K frames.
+
+How it works, per body:
+
+* a ring buffer keeps the last ``history + lookahead + 1`` frames as they arrived (positions with
+  the samples that are not observed set to NaN, timestamps, the tracker's confidence);
+* frame ``e`` is emitted when frame ``e + lookahead`` of the same body arrives (or when the body
+  leaves, or on :meth:`Compensator.flush`);
+* **fast path**: if every joint of frame ``e`` is observed (and no blend is running) the frame is
+  emitted as it came, with no fill call;
+* otherwise, if some missing joint of frame ``e`` has an observed sample before *and* after it
+  inside the buffered window ``e - history .. e + lookahead``, the registered fill method runs on
+  that window exactly as :func:`skelfix.fill` would (same ``fillable`` mask, same ``fill_array``
+  call) and frame ``e``'s row is taken: the online output then equals the offline repair of the
+  same window;
+* a missing joint whose gap is not closed inside the look-ahead is **extrapolated** with the
+  dynamic model: the bone's angular velocity and acceleration relative to its parent, estimated
+  from the last emitted frames, at the bone length learned so far (a joint without a usable parent
+  extrapolates its position with its own velocity). Velocity and acceleration are damped with time
+  constant ``damping_s`` so a long gap does not spin the limb away;
+* when such a gap closes inside the look-ahead, the output ramps linearly from the extrapolation to
+  the window fill over the frames left before the joint returns; when it closes with no frame left
+  to ramp over (``lookahead=0``, or a gap longer than the window), the offset is blended out over the
+  first ``blend_frames`` observed frames after the return (those samples are marked filled).
+
+Memory per body is fixed by ``history`` and ``lookahead``; bodies that stop sending frames are
+flushed and dropped after ``leave_after_s``.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._errors import DataError, check_param
+from ..motion import OBSERVED_MIN
+from ..skeleton import Skeleton
+
+__all__ = ["Compensator", "StreamFrame"]
+
+# how many emitted frames each body keeps for the dynamic model
+_OUT_KEEP = 3
+# rows of the bone-length ring (the online calibration), and how often it is refreshed
+_BL_ROWS = 256
+_BL_EVERY = 4
+
+
+@dataclass(frozen=True, eq=False)
+class StreamFrame:
+    """One repaired frame of one body, as emitted by :class:`Compensator`.
+
+    Attributes
+    ----------
+    body
+        The body id given to :meth:`Compensator.push`.
+    index
+        Frame number of this body (0 for its first frame since it (re)appeared).
+    t
+        Timestamp (s) of the frame, as pushed.
+    positions
+        ``(n_joints, 3)`` repaired positions (metres); NaN where nothing could be estimated.
+    filled
+        ``(n_joints,)`` True where the position was written by the compensator (filled,
+        extrapolated or blended) rather than passed through.
+    extrapolated
+        ``(n_joints,)`` True where the value comes (wholly or partly) from the causal extrapolation.
+    confidence
+        ``(n_joints,)`` the tracker's confidence as pushed, or None.
+    """
+
+    body: Any
+    index: int
+    t: float
+    positions: NDArray[np.float64]
+    filled: NDArray[np.bool_]
+    extrapolated: NDArray[np.bool_]
+    confidence: NDArray[np.float64] | None = None
+
+
+def _rotate(u: NDArray[np.float64], rotvec: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rodrigues rotation of the vector ``u`` by the rotation vector ``rotvec``."""
+    theta = float(np.sqrt(rotvec @ rotvec))
+    if theta < 1e-12:
+        return u
+    k = rotvec / theta
+    c, s = np.cos(theta), np.sin(theta)
+    return u * c + np.cross(k, u) * s + k * float(k @ u) * (1.0 - c)
+
+
+def _rotvec_between(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation vector taking unit vector ``a`` to unit vector ``b`` (shortest arc)."""
+    cr = np.cross(a, b)
+    s = float(np.sqrt(cr @ cr))
+    c = float(a @ b)
+    if s < 1e-12:
+        return np.zeros(3)
+    return cr / s * float(np.arctan2(s, c))
+
+
+class _Body:
+    """Ring buffers and extrapolation state of one tracked body."""
+
+    def __init__(self, n_joints: int, cap: int, bone_lengths: NDArray[np.float64] | None) -> None:
+        j = n_joints
+        self.cap = cap
+        self.pos = np.full((cap, j, 3), np.nan)
+        self.obs = np.zeros((cap, j), dtype=bool)
+        self.time = np.zeros(cap)
+        self.conf: NDArray[np.float64] | None = None
+        self.n_in = 0          # frames received
+        self.n_out = 0         # frames emitted
+        self.last_t = -np.inf
+        # the last emitted frames (newest last), for the dynamic model
+        self.out_pos = np.full((_OUT_KEEP, j, 3), np.nan)
+        self.out_time = np.full(_OUT_KEEP, np.nan)
+        # extrapolation state per joint
+        self.ex_active = np.zeros(j, dtype=bool)
+        self.ex_mode = np.zeros(j, dtype=np.int8)   # 0 none, 1 bone rotation, 2 own position
+        self.ex_t0 = np.zeros(j)
+        self.ex_base = np.full((j, 3), np.nan)      # unit bone direction, or position
+        self.ex_vel = np.zeros((j, 3))              # angular (rad/s) or linear (m/s) velocity
+        self.ex_acc = np.zeros((j, 3))
+        self.ex_len = np.full(j, np.nan)
+        self.ramp_first = np.full(j, -1, dtype=np.int64)   # first frame of the ramp into a fill
+        self.blend_left = np.zeros(j, dtype=np.int64)       # post-return blend frames left
+        self.blend_total = np.zeros(j, dtype=np.int64)
+        self.blend_delta = np.zeros((j, 3))
+        # online calibration: a ring of bone lengths over observed frames
+        self.bl_ring = np.full((_BL_ROWS, j), np.nan)
+        self.bl_n = 0
+        self.bl_cache = (np.array(bone_lengths, dtype=np.float64) if bone_lengths is not None
+                         else np.full(j, np.nan))
+        self.bl_dirty = False
+
+    def bone_lengths(self) -> NDArray[np.float64]:
+        if self.bl_dirty:
+            rows = self.bl_ring[: min(self.bl_n, _BL_ROWS)]
+            have = np.isfinite(rows).any(axis=0)
+            if have.any():
+                est = self.bl_cache.copy()
+                est[have] = np.nanmedian(rows[:, have], axis=0)
+                self.bl_cache = est
+            self.bl_dirty = False
+        return self.bl_cache
+
+
+class Compensator:
+    """Online repair of one or more tracked bodies with a fixed look-ahead.
+
+    Push frames as they arrive with :meth:`push`; each call returns the frames that became ready,
+    each delayed by exactly ``lookahead`` frames of its body. Call :meth:`flush` at the end of the
+    session for the frames still held back.
+
+    Parameters
+    ----------
+    skeleton
+        The joint set of every body.
+    lookahead
+        ``K``, frames of delay: frame ``e`` of a body is emitted when frame ``e + K`` arrives.
+        0 is purely causal (missing joints are extrapolated until they return).
+    method
+        A registered fill method (:func:`skelfix.filling.methods`) or a FillMethod instance, run on
+        the buffered window when a gap closes inside the look-ahead. Default ``"dsra"``.
+    max_gap_s
+        Longest gap (s) to fill or extrapolate; past it a joint stays missing (NaN). None: no limit.
+    history
+        Frames of the past kept in the window for the fill (the window is ``history + 1 + K`` frames).
+    min_confidence
+        Samples with confidence below this are treated as missing. None: only NaN is missing (the
+        confidence is ignored).
+    damping_s
+        Time constant (s) with which the extrapolation's angular velocity and acceleration fade.
+        None: undamped, the paper's ``θ0 + ωt + ½αt²``.
+    blend_frames
+        Observed frames after a return over which a left-over extrapolation offset is blended out.
+        0 disables the blend (the output then jumps to the observed value).
+    leave_after_s
+        A body whose last frame is older than this, measured against the newest timestamp pushed,
+        has its held frames emitted and its buffer dropped; it starts afresh (with its learned bone
+        lengths) when it comes back.
+    bone_lengths
+        Known bone lengths (``(n_joints,)`` metres, NaN where unknown) to start the online
+        calibration with.
+    **params
+        Parameters of the fill method.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skelfix import skeletons
+    >>> from skelfix.stream import Compensator
+    >>> sk = skeletons.get("kinect_v1")
+    >>> comp = Compensator(sk, lookahead=2, method="linear")
+    >>> out = []
+    >>> for i in range(5):
+    ...     p = np.ones((20, 3)) * i
+    ...     if i == 2:
+    ...         p[7] = np.nan
+    ...     out += comp.push(p, t=i / 30)
+    >>> out += comp.flush()
+    >>> [f.index for f in out], out[2].positions[7].round(9).tolist(), bool(out[2].filled[7])
+    ([0, 1, 2, 3, 4], [2.0, 2.0, 2.0], True)
+    """
+
+    def __init__(
+        self,
+        skeleton: Skeleton,
+        /,
+        *,
+        lookahead: int = 3,
+        method: Any = "dsra",
+        max_gap_s: float | None = 1.0,
+        history: int = 60,
+        min_confidence: float | None = OBSERVED_MIN,
+        damping_s: float | None = 0.15,
+        blend_frames: int = 3,
+        leave_after_s: float = 0.5,
+        bone_lengths: ArrayLike | None = None,
+        **params: Any,
+    ) -> None:
+        from ..filling import get_method
+
+        fn = "Compensator"
+        if not isinstance(skeleton, Skeleton):
+            raise DataError(f"Compensator needs a skelfix.Skeleton, got {type(skeleton).__name__}; "
+                            "use skelfix.skeletons.get(name).")
+        check_param(fn, "lookahead", lookahead, isinstance(lookahead, (int, np.integer))
+                    and not isinstance(lookahead, bool) and lookahead >= 0, "an int >= 0")
+        check_param(fn, "history", history, isinstance(history, (int, np.integer))
+                    and not isinstance(history, bool) and history >= 2, "an int >= 2")
+        check_param(fn, "max_gap_s", max_gap_s, max_gap_s is None
+                    or (isinstance(max_gap_s, (int, float)) and max_gap_s > 0), "a float > 0 or None")
+        check_param(fn, "min_confidence", min_confidence, min_confidence is None
+                    or (isinstance(min_confidence, (int, float)) and 0 <= min_confidence <= 1),
+                    "a float in [0, 1] or None")
+        check_param(fn, "damping_s", damping_s, damping_s is None
+                    or (isinstance(damping_s, (int, float)) and damping_s > 0), "a float > 0 or None")
+        check_param(fn, "blend_frames", blend_frames, isinstance(blend_frames, (int, np.integer))
+                    and not isinstance(blend_frames, bool) and blend_frames >= 0, "an int >= 0")
+        check_param(fn, "leave_after_s", leave_after_s,
+                    isinstance(leave_after_s, (int, float)) and leave_after_s > 0, "a float > 0")
+        self.skeleton = skeleton
+        self.lookahead = int(lookahead)
+        self.history = int(history)
+        self.method = get_method(method, **params)
+        self.max_gap_s = None if max_gap_s is None else float(max_gap_s)
+        self.min_confidence = None if min_confidence is None else float(min_confidence)
+        self.damping_s = None if damping_s is None else float(damping_s)
+        self.blend_frames = int(blend_frames)
+        self.leave_after_s = float(leave_after_s)
+        nj = skeleton.n_joints
+        if bone_lengths is not None:
+            bl = np.asarray(bone_lengths, dtype=np.float64)
+            if bl.shape != (nj,):
+                raise DataError(f"Compensator bone_lengths must have shape ({nj},); got {bl.shape}.")
+            self._init_bl: NDArray[np.float64] | None = bl
+        else:
+            self._init_bl = None
+        self._cap = self.history + self.lookahead + 1
+        self._bodies: dict[Any, _Body] = {}
+        # learned bone lengths of bodies that left, kept for when they come back (bounded)
+        self._calib: OrderedDict[Any, NDArray[np.float64]] = OrderedDict()
+        self._latest_t = -np.inf
+        self._parents = np.array(skeleton.parents)
+        self._child = np.array([c for c, p in enumerate(skeleton.parents) if p >= 0], dtype=int)
+        self._par = self._parents[self._child]
+        self._order = skeleton.order
+        #: counters: frames pushed, frames emitted, frames that needed the fill method
+        self.stats = {"pushed": 0, "emitted": 0, "fast": 0, "fill_calls": 0, "extrapolated": 0}
+
+    # -- public API -------------------------------------------------------------------------
+    @property
+    def bodies(self) -> tuple[Any, ...]:
+        """Ids of the bodies currently tracked (with frames in the buffer)."""
+        return tuple(self._bodies)
+
+    def bone_lengths(self, body: Any = 0) -> NDArray[np.float64]:
+        """The bone lengths (m) learned so far for ``body`` (NaN where not yet seen)."""
+        if body in self._bodies:
+            return self._bodies[body].bone_lengths().copy()
+        if body in self._calib:
+            return self._calib[body].copy()
+        raise DataError(f"Compensator has no body {body!r}; known: {sorted(map(str, self._bodies))}.")
+
+    def push(self, positions: ArrayLike, confidence: ArrayLike | None = None, *, t: float,
+             body: Any = 0) -> list[StreamFrame]:
+        """Add one frame of one body; returns the frames that became ready (possibly none).
+
+        Parameters
+        ----------
+        positions
+            ``(n_joints, 3)`` metres, NaN for a joint the tracker did not give.
+        confidence
+            ``(n_joints,)`` in [0, 1], or None.
+        t
+            Timestamp (s); strictly increasing per body. Dropped frames are simply absent: the fill
+            and the extrapolation use the real timestamps.
+        body
+            Any hashable body id (the tracker's).
+
+        Returns
+        -------
+        list of StreamFrame
+            Ready frames: this body's frame ``n - K`` and, when other bodies left, their held frames.
+        """
+        nj = self.skeleton.n_joints
+        p = np.asarray(positions, dtype=np.float64)
+        if p.shape != (nj, 3):
+            raise DataError(f"Compensator.push: positions of body {body!r} at t={t} have shape {p.shape}; "
+                            f"expected ({nj}, 3) for skeleton {self.skeleton.name!r}.")
+        c = None
+        if confidence is not None:
+            c = np.asarray(confidence, dtype=np.float64)
+            if c.shape != (nj,):
+                raise DataError(f"Compensator.push: confidence of body {body!r} at t={t} has shape "
+                                f"{c.shape}; expected ({nj},).")
+        t = float(t)
+        if not np.isfinite(t):
+            raise DataError(f"Compensator.push: body {body!r} got a non-finite timestamp {t}.")
+        out: list[StreamFrame] = []
+        # bodies that stopped sending frames: emit what they hold and drop them
+        if t > self._latest_t:
+            self._latest_t = t
+            for b in [b for b, s in self._bodies.items()
+                      if b != body and t - s.last_t > self.leave_after_s]:
+                out.extend(self._retire(b))
+        s = self._bodies.get(body)
+        if s is not None and t <= s.last_t:
+            raise DataError(f"Compensator.push: body {body!r} got t={t:.6f} s, not after its previous "
+                            f"frame at t={s.last_t:.6f} s; timestamps must increase per body.")
+        if s is not None and t - s.last_t > self.leave_after_s:
+            out.extend(self._retire(body))
+            s = None
+        if s is None:
+            s = _Body(nj, self._cap, self._calib.pop(body, self._init_bl))
+            self._bodies[body] = s
+        self._store(s, p, c, t)
+        self.stats["pushed"] += 1
+        e = s.n_in - 1 - self.lookahead
+        if e >= 0:
+            out.append(self._emit(body, s, e, s.n_in - 1))
+        return out
+
+    def flush(self, body: Any = None) -> list[StreamFrame]:
+        """Emit every held frame (of ``body``, or of all bodies) with the look-ahead available.
+
+        The flushed bodies are dropped (their learned bone lengths are kept for a return).
+        """
+        out: list[StreamFrame] = []
+        for b in ([body] if body is not None else list(self._bodies)):
+            if b in self._bodies:
+                out.extend(self._retire(b))
+        return out
+
+    # -- internals --------------------------------------------------------------------------
+    def _retire(self, body: Any) -> list[StreamFrame]:
+        s = self._bodies[body]
+        out = [self._emit(body, s, e, s.n_in - 1) for e in range(s.n_out, s.n_in)]
+        del self._bodies[body]
+        self._calib[body] = s.bone_lengths().copy()
+        self._calib.move_to_end(body)
+        while len(self._calib) > 64:
+            self._calib.popitem(last=False)
+        return out
+
+    def _store(self, s: _Body, p: NDArray[np.float64], c: NDArray[np.float64] | None, t: float) -> None:
+        i = s.n_in % s.cap
+        ok = ~np.isnan(p[:, 0])
+        if c is not None:
+            if s.conf is None:
+                s.conf = np.full((s.cap, p.shape[0]), np.nan)
+            s.conf[i] = c
+            if self.min_confidence is not None:
+                ok &= c >= self.min_confidence
+        s.obs[i] = ok
+        row = s.pos[i]
+        row[:] = p
+        if not ok.all():
+            row[~ok] = np.nan
+        s.time[i] = t
+        s.last_t = t
+        # online calibration
+        if s.n_in % _BL_EVERY == 0 and self._child.size:
+            k = (s.n_in // _BL_EVERY) % _BL_ROWS
+            d = row[self._child] - row[self._par]
+            s.bl_ring[k, self._child] = np.sqrt(np.einsum("ij,ij->i", d, d))
+            s.bl_n += 1
+            s.bl_dirty = True
+        s.n_in += 1
+
+    def _push_out(self, s: _Body, pos: NDArray[np.float64], t: float) -> None:
+        s.out_pos[:-1] = s.out_pos[1:]
+        s.out_time[:-1] = s.out_time[1:]
+        s.out_pos[-1] = pos
+        s.out_time[-1] = t
+
+    def _emit(self, body: Any, s: _Body, e: int, last: int) -> StreamFrame:
+        cap = s.cap
+        i = e % cap
+        t = float(s.time[i])
+        obs_e = s.obs[i]
+        conf = None if s.conf is None else s.conf[i].copy()
+        s.n_out = e + 1
+        self.stats["emitted"] += 1
+        nj = obs_e.shape[0]
+        if obs_e.all() and not s.blend_left.any():
+            pos = s.pos[i].copy()
+            if s.ex_active.any():
+                s.ex_active[:] = False
+                s.ramp_first[:] = -1
+            self._push_out(s, pos, t)
+            self.stats["fast"] += 1
+            z = np.zeros(nj, dtype=bool)
+            return StreamFrame(body, e, t, pos, z, z.copy(), conf)
+        return self._emit_slow(body, s, e, last, t, conf)
+
+    def _window(self, s: _Body, e: int, last: int) -> tuple[NDArray[np.int64], int]:
+        lo = max(0, e - self.history, s.n_in - s.cap)
+        idx = np.arange(lo, last + 1) % s.cap
+        return idx, e - lo
+
+    def _emit_slow(self, body: Any, s: _Body, e: int, last: int, t: float,
+                   conf: NDArray[np.float64] | None) -> StreamFrame:
+        from ..filling import fillable_mask
+
+        i = e % s.cap
+        obs_e = s.obs[i].copy()
+        pos = s.pos[i].copy()
+        nj = pos.shape[0]
+        filled = np.zeros(nj, dtype=bool)
+        extrap = np.zeros(nj, dtype=bool)
+        missing = ~obs_e
+        fill_row: NDArray[np.float64] | None = None
+        ret_in: NDArray[np.int64] | None = None   # frames from e to the joint's return, -1 if none
+        if missing.any():
+            idx, k = self._window(s, e, last)
+            ow = s.obs[idx]
+            cand = missing & ow[:k].any(axis=0) & ow[k + 1:].any(axis=0)
+            if cand.any():
+                pw = s.pos[idx]
+                tw = s.time[idx]
+                fillable = fillable_mask(pw, tw, max_gap_s=self.max_gap_s)
+                if fillable[k].any():
+                    est = np.asarray(self.method.fill_array(np.array(pw, copy=True), tw,
+                                                            fillable=fillable, skeleton=self.skeleton),
+                                     dtype=np.float64)
+                    self.stats["fill_calls"] += 1
+                    wrote = fillable[k] & np.isfinite(est[k]).all(axis=1)
+                    fill_row = np.where(wrote[:, None], est[k], np.nan)
+                    after = ow[k + 1:]
+                    first = np.where(after.any(axis=0), after.argmax(axis=0) + 1, -1)
+                    ret_in = first
+        # joints whose post-return blend is running: observed now, offset fading out
+        blending = s.blend_left > 0
+        # resolve joints parents-first so extrapolated children hang from repaired parents
+        for j in self._order:
+            if obs_e[j]:
+                if s.ex_active[j]:
+                    # the joint returned while still extrapolating: blend the offset out
+                    if self.blend_frames > 0:
+                        ex = self._extrapolate(s, j, t, pos)
+                        if ex is not None:
+                            s.blend_delta[j] = ex - pos[j]
+                            s.blend_left[j] = self.blend_frames
+                            s.blend_total[j] = self.blend_frames
+                            blending[j] = True
+                    s.ex_active[j] = False
+                    s.ramp_first[j] = -1
+                elif s.ramp_first[j] >= 0:
+                    s.ramp_first[j] = -1
+                if blending[j]:
+                    n_left = int(s.blend_left[j])
+                    w = n_left / (s.blend_total[j] + 1.0)
+                    pos[j] = pos[j] + w * s.blend_delta[j]
+                    s.blend_left[j] = n_left - 1
+                    filled[j] = True
+                    extrap[j] = True
+                continue
+            s.blend_left[j] = 0
+            f = None if fill_row is None or not np.isfinite(fill_row[j, 0]) else fill_row[j]
+            if f is not None and not s.ex_active[j]:
+                pos[j] = f                      # the offline fill of the window, as is
+                filled[j] = True
+                continue
+            if not s.ex_active[j]:
+                if not self._start_extrapolation(s, j, t):
+                    continue
+            ex = self._extrapolate(s, j, t, pos)
+            if ex is None:
+                continue
+            if f is not None and ret_in is not None and ret_in[j] > 0:
+                # ramp from the extrapolation into the fill, reaching the fill at the return
+                if s.ramp_first[j] < 0:
+                    s.ramp_first[j] = e
+                r = e + int(ret_in[j])
+                w = (r - e) / (r - s.ramp_first[j] + 1.0)
+                pos[j] = f + w * (ex - f)
+            else:
+                pos[j] = ex
+            filled[j] = True
+            extrap[j] = True
+        if extrap.any():
+            self.stats["extrapolated"] += 1
+        self._push_out(s, pos, t)
+        return StreamFrame(body, e, t, pos, filled, extrap, conf)
+
+    def _start_extrapolation(self, s: _Body, j: int, t: float) -> bool:
+        """Capture the dynamic model of joint ``j`` from the last emitted frames; False if impossible."""
+        hist = s.out_pos[:, j]
+        times = s.out_time
+        okj = np.isfinite(hist[:, 0]) & np.isfinite(times)
+        if not okj[-1]:
+            return False        # not known in the previous frame: nothing to continue from
+        p = int(self._parents[j])
+        s.ex_t0[j] = times[-1]
+        s.ex_vel[j] = 0.0
+        s.ex_acc[j] = 0.0
+        if p >= 0 and np.isfinite(s.out_pos[-1, p, 0]):
+            par = s.out_pos[:, p]
+            ok = okj & np.isfinite(par[:, 0])
+            d = hist - par
+            n = np.linalg.norm(d, axis=1)
+            ok &= n > 1e-9
+            u = np.where(ok[:, None], d / np.where(n > 1e-9, n, 1.0)[:, None], np.nan)
+            s.ex_mode[j] = 1
+            s.ex_base[j] = u[-1]
+            bl = s.bone_lengths()[j]
+            s.ex_len[j] = bl if np.isfinite(bl) else n[-1]
+            if ok[-2]:
+                dt1 = times[-1] - times[-2]
+                w1 = _rotvec_between(u[-2], u[-1]) / dt1
+                s.ex_vel[j] = w1
+                if ok[-3]:
+                    dt0 = times[-2] - times[-3]
+                    w0 = _rotvec_between(u[-3], u[-2]) / dt0
+                    s.ex_acc[j] = (w1 - w0) / (0.5 * (dt0 + dt1))
+        else:
+            s.ex_mode[j] = 2
+            s.ex_base[j] = hist[-1]
+            if okj[-2]:
+                dt1 = times[-1] - times[-2]
+                v1 = (hist[-1] - hist[-2]) / dt1
+                s.ex_vel[j] = v1
+                if okj[-3]:
+                    dt0 = times[-2] - times[-3]
+                    v0 = (hist[-2] - hist[-3]) / dt0
+                    s.ex_acc[j] = (v1 - v0) / (0.5 * (dt0 + dt1))
+        s.ex_active[j] = True
+        s.ramp_first[j] = -1
+        return True
+
+    def _extrapolate(self, s: _Body, j: int, t: float, pos: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Position of joint ``j`` at time ``t`` from its dynamic model (``pos``: this frame so far)."""
+        tau = t - s.ex_t0[j]
+        if self.max_gap_s is not None and tau > self.max_gap_s + 1e-9:
+            return None
+        if self.damping_s is None:
+            g, h = tau, 0.5 * tau * tau
+        else:
+            d = self.damping_s
+            x = np.exp(-tau / d)
+            g = d * (1.0 - x)                        # integral of exp(-s/d)
+            h = d * (tau - g)                        # double integral of exp(-s/d)
+        step = s.ex_vel[j] * g + s.ex_acc[j] * h
+        if s.ex_mode[j] == 1:
+            p = int(self._parents[j])
+            if not np.isfinite(pos[p, 0]):
+                return None
+            u = _rotate(s.ex_base[j], step)
+            return pos[p] + s.ex_len[j] * u
+        if s.ex_mode[j] == 2:
+            return s.ex_base[j] + step
+        return None

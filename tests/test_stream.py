@@ -1,0 +1,259 @@
+"""The online compensator: equality with the offline fill on the same window, bounded latency,
+bodies, dropped frames, extrapolation and blending, run_causal, sources."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import skelfix
+from skelfix import Motion, skeletons, take_frames
+from skelfix.filling import methods
+from skelfix.stream import Compensator, run_causal
+
+SK = skeletons.get("azure_kinect")
+
+# online-suitable methods that exist in the registry now (others land in parallel)
+_CANDIDATES = ("linear", "pchip", "spline", "static", "dynamic", "dsra", "kalman", "rigid", "pattern")
+METHODS = [m for m in _CANDIDATES if m in methods()]
+
+
+def synthetic(n: int = 120, fps: float = 30.0, seed: int = 0, sk=SK) -> Motion:
+    """A smooth, plausible skeleton: fixed bone lengths, each bone swinging about its parent."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / fps
+    nj = sk.n_joints
+    length = rng.uniform(0.05, 0.3, nj)
+    base = rng.normal(size=(nj, 3))
+    base /= np.linalg.norm(base, axis=1, keepdims=True)
+    freq = rng.uniform(0.3, 1.2, nj)
+    amp = rng.uniform(0.2, 0.8, nj)
+    pos = np.zeros((n, nj, 3))
+    root = np.stack([0.3 * np.sin(0.5 * t), 0.05 * np.cos(t), 2.0 + 0.2 * np.sin(0.3 * t)], axis=1)
+    for j in sk.order:
+        p = sk.parents[j]
+        if p < 0:
+            pos[:, j] = root
+            continue
+        ang = amp[j] * np.sin(2 * np.pi * freq[j] * t)
+        axis = np.cross(base[j], [0.0, 0.0, 1.0])
+        axis /= np.linalg.norm(axis)
+        d = (base[j][None] * np.cos(ang)[:, None] + np.cross(axis, base[j])[None] * np.sin(ang)[:, None])
+        pos[:, j] = pos[:, p] + length[j] * d
+    return Motion(positions=pos, time=t, skeleton=sk, meta={"fps": fps})
+
+
+def cut(m: Motion, spans: list[tuple[int, int, int]]) -> Motion:
+    """NaN gaps ``(joint, start, stop)``."""
+    pos = np.array(m.positions, copy=True)
+    for j, a, b in spans:
+        pos[a:b, j] = np.nan
+    return m.replace(positions=pos)
+
+
+def replay(comp: Compensator, m: Motion, body=0) -> list:
+    out = []
+    conf = m.confidence
+    for f in range(m.n_frames):
+        out += comp.push(m.positions[f], None if conf is None else conf[f], t=float(m.time[f]), body=body)
+    return out
+
+
+# -- latency: exactly K frames -------------------------------------------------------------------
+@pytest.mark.parametrize("k", [0, 1, 3, 7])
+def test_each_frame_emitted_exactly_k_frames_later(k):
+    m = cut(synthetic(40), [(7, 10, 14)])
+    comp = Compensator(SK, lookahead=k, method="linear")
+    for f in range(m.n_frames):
+        ready = comp.push(m.positions[f], t=float(m.time[f]))
+        assert [r.index for r in ready] == ([f - k] if f >= k else [])
+    tail = comp.flush()
+    assert [r.index for r in tail] == list(range(max(0, m.n_frames - k), m.n_frames))
+
+
+# -- equality with the offline fill on the same window ------------------------------------------
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize(("k", "history", "gaps"), [
+    (3, 20, [(7, 30, 33)]),                            # gap shorter than K: wholly windowed fill
+    (5, 30, [(7, 30, 34), (8, 30, 34), (9, 30, 34)]),  # a hand chain
+    (6, 15, [(20, 40, 43), (1, 50, 52), (26, 60, 65)]),
+])
+def test_online_equals_offline_fill_of_the_window(method, k, history, gaps):
+    m = cut(synthetic(90), gaps)
+    comp = Compensator(SK, lookahead=k, method=method, history=history, max_gap_s=1.0)
+    out = {fr.index: fr for fr in replay(comp, m) + comp.flush()}
+    n_checked = 0
+    for j, a, b in gaps:
+        for e in range(a, b):
+            fr = out[e]
+            if fr.extrapolated[j]:
+                continue
+            lo, hi = max(0, e - history), min(m.n_frames - 1, e + k)
+            offline = skelfix.fill(take_frames(m, slice(lo, hi + 1)), method=method, max_gap_s=1.0)
+            np.testing.assert_allclose(fr.positions, offline.positions[e - lo], atol=1e-9, rtol=0)
+            assert fr.filled[j] == offline.filled[e - lo, j]
+            n_checked += 1
+    # every frame of a gap no longer than K+1 frames is a window fill, never an extrapolation
+    assert n_checked >= sum(min(b - a, k) for _, a, b in gaps)
+
+
+def test_observed_frames_pass_through_untouched():
+    m = cut(synthetic(60), [(5, 20, 30)])
+    out = run_causal(m, lookahead=3, method="linear", blend_frames=0)
+    obs = ~np.isnan(m.positions[..., 0])
+    assert np.array_equal(out.positions[obs], m.positions[obs])
+    assert not out.filled[obs].any()
+    assert out.filled[20:30, 5].all()
+
+
+# -- extrapolation and blending -----------------------------------------------------------------
+@pytest.mark.parametrize("k", [0, 3])
+def test_long_gap_is_extrapolated_then_blended_without_jump(k):
+    truth = synthetic(120, seed=3)
+    m = cut(truth, [(7, 40, 70)])                           # 1 s gap of WRIST_LEFT
+    out = run_causal(m, lookahead=k, method="linear", max_gap_s=2.0, blend_frames=4)
+    assert out.filled[40:70, 7].all()
+    assert np.isfinite(out.positions[40:70, 7]).all()
+    # extrapolated at the learned bone length from the (observed) parent
+    bone = np.linalg.norm(out.positions[40:70 - k, 7] - out.positions[40:70 - k, 6], axis=1)
+    true_len = np.linalg.norm(truth.positions[0, 7] - truth.positions[0, 6])
+    np.testing.assert_allclose(bone, true_len, rtol=1e-6)
+    # no jump: the largest step across the whole stretch is like the motion's own steps
+    steps = np.linalg.norm(np.diff(out.positions[35:80, 7], axis=0), axis=1)
+    true_steps = np.linalg.norm(np.diff(truth.positions[35:80, 7], axis=0), axis=1)
+    assert steps.max() < 3 * true_steps.max()
+
+
+def test_first_extrapolated_frames_follow_the_motion():
+    truth = synthetic(120, seed=4)
+    m = cut(truth, [(13, 50, 80)])
+    out = run_causal(m, lookahead=0, method="linear", max_gap_s=2.0)
+    err = np.linalg.norm(out.positions[50:53, 13] - truth.positions[50:53, 13], axis=1)
+    hold = np.linalg.norm(truth.positions[49, 13] - truth.positions[50:53, 13], axis=1)
+    assert (err <= hold + 1e-12).all()     # better than holding the last value
+
+
+def test_gap_longer_than_max_gap_s_stays_missing_after_the_limit():
+    m = cut(synthetic(120), [(7, 30, 90)])
+    out = run_causal(m, lookahead=0, method="linear", max_gap_s=0.5, blend_frames=0)
+    assert out.filled[30:45, 7].all()            # 0.5 s of extrapolation
+    assert np.isnan(out.positions[47:90, 7]).all()
+
+
+# -- bodies, dropped frames, leaving -------------------------------------------------------------
+def test_several_bodies_are_independent():
+    a = cut(synthetic(60, seed=1), [(7, 20, 23)])
+    b = cut(synthetic(60, seed=2), [(20, 30, 32)])
+    comp = Compensator(SK, lookahead=3, method="linear")
+    out = []
+    for f in range(60):
+        out += comp.push(a.positions[f], t=float(a.time[f]), body="a")
+        out += comp.push(b.positions[f], t=float(b.time[f]), body=7)
+    out += comp.flush()
+    ra = run_causal(a, lookahead=3, method="linear", max_gap_s=1.0)
+    rb = run_causal(b, lookahead=3, method="linear", max_gap_s=1.0)
+    pa = np.stack([f.positions for f in out if f.body == "a"])
+    pb = np.stack([f.positions for f in out if f.body == 7])
+    np.testing.assert_array_equal(pa, ra.positions)
+    np.testing.assert_array_equal(pb, rb.positions)
+
+
+def test_dropped_frames_use_real_time():
+    m = synthetic(60)
+    keep = np.ones(60, bool)
+    keep[[21, 22, 23]] = False                 # the tracker dropped three frames
+    d = cut(take_frames(m, keep), [(7, 20, 21)])   # frame 24 of the original is row 21
+    out = run_causal(d, lookahead=2, method="linear")
+    t = d.time
+    w = (t[20] - t[19]) / (t[21] - t[19])
+    expect = (1 - w) * d.positions[19, 7] + w * d.positions[21, 7]
+    np.testing.assert_allclose(out.positions[20, 7], expect, atol=1e-12)
+
+
+def test_body_that_leaves_is_flushed_and_comes_back_fresh():
+    m = synthetic(30)
+    comp = Compensator(SK, lookahead=3, method="linear", leave_after_s=0.5)
+    out = []
+    for f in range(10):
+        out += comp.push(m.positions[f], t=float(m.time[f]), body=1)
+        out += comp.push(m.positions[f], t=float(m.time[f]), body=2)
+    for f in range(10, 30):                      # body 2 leaves
+        out += comp.push(m.positions[f], t=float(m.time[f]), body=1)
+    b2 = [fr.index for fr in out if fr.body == 2]
+    assert b2 == list(range(10))                 # its held frames came out when it left
+    assert comp.bodies == (1,)
+    assert np.isfinite(comp.bone_lengths(2)[1:]).all()   # calibration kept for a return
+    back = comp.push(m.positions[0], t=5.0, body=2)     # 4 s later: now body 1 has left
+    assert [(fr.body, fr.index) for fr in back] == [(1, 27), (1, 28), (1, 29)]
+    assert comp.bodies == (2,)
+
+
+def test_confidence_below_threshold_is_repaired():
+    m = synthetic(40)
+    conf = np.ones((40, SK.n_joints))
+    conf[15:17, 7] = 0.5                          # LOW: a guess, treated as missing
+    m = m.replace(confidence=conf)
+    comp = Compensator(SK, lookahead=3, method="linear")
+    out = {f.index: f for f in replay(comp, m) + comp.flush()}
+    assert out[15].filled[7] and out[16].filled[7] and not out[14].filled[7]
+    lin = m.positions[14, 7] + (m.positions[17, 7] - m.positions[14, 7]) / 3
+    np.testing.assert_allclose(out[15].positions[7], lin, atol=1e-12)
+
+
+def test_bounded_state_does_not_grow_with_session_length():
+    m = synthetic(50)
+    comp = Compensator(SK, lookahead=3, method="linear", history=20)
+    for f in range(50):
+        comp.push(m.positions[f], t=float(m.time[f]))
+    s = comp._bodies[0]
+    sizes = (s.pos.nbytes, s.obs.nbytes, s.bl_ring.nbytes)
+    for f in range(2000):
+        comp.push(m.positions[f % 50], t=2.0 + f / 30)
+    assert (s.pos.nbytes, s.obs.nbytes, s.bl_ring.nbytes) == sizes
+    assert s.pos.shape[0] == 20 + 3 + 1
+
+
+def test_bone_lengths_are_learned_online():
+    m = synthetic(60, seed=5)
+    comp = Compensator(SK, lookahead=0, method="linear")
+    replay(comp, m)
+    true = np.linalg.norm(m.positions[0, 1:] - m.positions[0, np.array(SK.parents[1:])], axis=1)
+    np.testing.assert_allclose(comp.bone_lengths()[1:], true, rtol=1e-9)
+    assert np.isnan(comp.bone_lengths()[0])
+
+
+# -- run_causal -----------------------------------------------------------------------------------
+def test_run_causal_keeps_frames_and_records_history():
+    m = cut(synthetic(50), [(7, 20, 26)])
+    out = run_causal(m, lookahead=3, method="linear", max_gap_s=1.0)
+    assert out.n_frames == m.n_frames and np.array_equal(out.time, m.time)
+    assert out.history[-1]["op"] == "stream"
+    assert out.history[-1]["params"]["lookahead"] == 3
+    assert out.filled[20:26, 7].all() and out.filled.sum() == 6
+    assert m.filled.sum() == 0                  # input untouched
+
+
+# -- bad input ---------------------------------------------------------------------------------
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"lookahead": -1}, "'lookahead' parameter of Compensator must be an int >= 0"),
+    ({"lookahead": 1.5}, "'lookahead' parameter"),
+    ({"history": 1}, "'history' parameter of Compensator must be an int >= 2"),
+    ({"max_gap_s": 0}, "'max_gap_s' parameter"),
+    ({"min_confidence": 2}, "'min_confidence' parameter"),
+    ({"method": "nope"}, "'method' parameter of fill must be one of"),
+    ({"method": "linear", "bogus": 1}, "has no parameter"),
+])
+def test_bad_parameters(kwargs, match):
+    with pytest.raises(skelfix.ParameterError, match=match):
+        Compensator(SK, **kwargs)
+
+
+def test_bad_frames():
+    comp = Compensator(SK, lookahead=1, method="linear")
+    with pytest.raises(skelfix.DataError, match=r"expected \(32, 3\)"):
+        comp.push(np.zeros((20, 3)), t=0.0)
+    with pytest.raises(skelfix.DataError, match=r"confidence .* expected \(32,\)"):
+        comp.push(np.zeros((32, 3)), np.ones(3), t=0.0)
+    comp.push(np.zeros((32, 3)), t=1.0)
+    with pytest.raises(skelfix.DataError, match="timestamps must increase per body"):
+        comp.push(np.zeros((32, 3)), t=1.0)
