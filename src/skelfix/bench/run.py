@@ -1,0 +1,332 @@
+"""The benchmark loop: cut gaps, fill them with every method through the public driver, score.
+
+Each gap case is one fill call on one window of one sequence: the truth (observed samples only)
+from ``context_s`` seconds before the gap to ``context_s`` after it, with the case's entries
+deleted (NaN). Two-sided mode calls :func:`skelfix.fill` with ``max_gap_s=None``; causal mode
+replays the window through :func:`skelfix.stream.run_causal` with ``lookahead=0``. Every
+registered method goes through the same call on the same masks, so figures are comparable within
+one run.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time as _time
+from collections.abc import Callable, Mapping
+from collections.abc import Sequence as Seq
+from importlib import import_module
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from .._errors import ParameterError, SkelfixError, check_param
+from ..calibrate import bone_lengths
+from ..filling import FillMethod, fill, get_method
+from ..filling import methods as registered_methods
+from ..motion import Motion, take_frames
+from .data import Sequence, load
+from .gaps import GAP_FRAMES, MODES, PATTERNS, GapCase, load_cases, real_templates, save_cases, simulate_cases
+from .metrics import GapScore, aggregate, score_gap
+
+__all__ = ["run_benchmark", "BenchmarkResult", "QUICK", "machine_info", "causal_available"]
+
+#: the ``--quick`` subset (CI, under a minute)
+QUICK: dict[str, Any] = {
+    "methods": ("linear", "pchip", "spline"),
+    "gap_frames": (6, 30),
+    "patterns": ("joint", "chain"),
+    "reps": 3,
+    "sequences_per_group": 1,
+    "context_s": 3.0,
+}
+
+Progress = Callable[[int, int], None]
+
+
+class BenchmarkResult(list):  # type: ignore[type-arg]
+    """The records (``list[dict]``), with ``meta`` (run settings, data, machine) and ``cases``."""
+
+    def __init__(self, records: Seq[dict[str, Any]], meta: dict[str, Any],
+                 cases: Seq[GapCase] = ()) -> None:
+        super().__init__(records)
+        self.meta = meta
+        self.cases = list(cases)
+
+
+def causal_available() -> bool:
+    """True when :func:`skelfix.stream.run_causal` exists in this installation."""
+    try:
+        mod = import_module("skelfix.stream")
+    except ModuleNotFoundError:
+        return False
+    return hasattr(mod, "run_causal")
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU model, core count, platform and Python version of this machine."""
+    cpu = platform.processor() or ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version(), "numpy": np.__version__}
+
+
+def _resolve_methods(methods: Seq[str | FillMethod] | None) -> list[FillMethod]:
+    if methods is None:
+        return [get_method(n) for n in sorted(registered_methods())]
+    out = []
+    for m in methods:
+        if isinstance(m, str) and m not in registered_methods():
+            raise ParameterError(
+                f"The 'methods' parameter of bench must name registered fill methods "
+                f"{sorted(registered_methods())}. Got {m!r} instead.")
+        out.append(get_method(m))
+    return out
+
+
+def _count_flags(detector: Callable[..., Any], motion: Motion) -> int | None:
+    try:
+        flags = detector(motion)
+    except SkelfixError:
+        return None
+    return int(flags.any().sum())
+
+
+def run_benchmark(
+    data: Seq[str | os.PathLike[str]] = (),
+    /,
+    *,
+    sequences: Seq[Sequence] | None = None,
+    methods: Seq[str | FillMethod] | None = None,
+    gap_frames: Seq[int] | None = None,
+    patterns: Seq[str] | None = None,
+    modes: Seq[str] | None = None,
+    reps: int | None = None,
+    seed: int = 0,
+    masks: str | os.PathLike[str] | None = None,
+    save_masks: str | os.PathLike[str] | None = None,
+    quick: bool = False,
+    context_s: float | None = None,
+    sequences_per_group: int | None = None,
+    groups: Seq[str] | None = None,
+    progress: Progress | None = None,
+) -> BenchmarkResult:
+    """Run the evaluation protocol of ``BENCHMARK.md``.
+
+    Parameters
+    ----------
+    data
+        Folders (or files) of recordings; read with :func:`skelfix.read` and grouped by tracker.
+    sequences
+        Already loaded sequences instead of ``data`` (see :func:`skelfix.bench.data.load`).
+    methods
+        Registered method names or :class:`~skelfix.filling.FillMethod` instances; default every
+        registered method (``quick``: linear, pchip, spline).
+    gap_frames
+        Gap lengths in frames at 30 Hz; default 3, 6, 15, 30, 60.
+    patterns
+        From ``joint``, ``chain``, ``side``, ``real``; default all.
+    modes
+        ``two-sided`` and/or ``causal``; default both when :mod:`skelfix.stream` provides
+        ``run_causal``, else two-sided only (``meta['modes_skipped']`` says so).
+    reps
+        Cases per sequence and setting; default 20 (``quick``: 3).
+    seed
+        Placement seed.
+    masks
+        Load the gap cases from this file (written by ``save_masks``) instead of simulating them.
+    save_masks
+        Write the cases used to this file.
+    quick
+        The small CI subset :data:`QUICK` (explicit arguments still win).
+    context_s
+        Seconds of the sequence kept on each side of a gap in the window that is filled
+        (default 5; ``quick``: 3).
+    sequences_per_group
+        Use only the first N sequences of each group (default all; ``quick``: 1).
+    groups
+        Use only these groups.
+    progress
+        Called as ``progress(done, total)`` after each fill (the CLI draws a bar with it).
+
+    Returns
+    -------
+    BenchmarkResult
+        One record per (method, group, pattern, gap_frames, mode) with the keys of
+        ``BENCHMARK.md`` (``med_mm``, ``median_mm``, ``p95_mm``, ``max_mm``, ``rmse_mm``,
+        ``bone_err_mm``, ``seconds_per_gap``, ...), and ``.meta``.
+
+    Raises
+    ------
+    ParameterError
+        Bad settings, or causal mode asked for when :mod:`skelfix.stream` is missing.
+    """
+    q = QUICK if quick else {}
+    gap_frames = tuple(gap_frames if gap_frames is not None else q.get("gap_frames", GAP_FRAMES))
+    patterns = tuple(patterns if patterns is not None else q.get("patterns", PATTERNS))
+    reps = int(reps if reps is not None else q.get("reps", 20))
+    context_s = float(context_s if context_s is not None else q.get("context_s", 5.0))
+    per_group = sequences_per_group if sequences_per_group is not None else q.get(
+        "sequences_per_group")
+    if methods is None and quick:
+        methods = [m for m in QUICK["methods"] if m in registered_methods()]
+    check_param("bench", "context_s", context_s, context_s > 0, "a float > 0")
+    for p in patterns:
+        check_param("bench", "patterns", p, p in PATTERNS, f"names from {PATTERNS}")
+    have_causal = causal_available()
+    skipped_modes: list[str] = []
+    if modes is None:
+        modes = ("two-sided", "causal") if have_causal else ("two-sided",)
+        if not have_causal:
+            skipped_modes.append("causal")
+    modes = tuple(modes)
+    for md in modes:
+        check_param("bench", "modes", md, md in MODES, f"names from {MODES}")
+    if "causal" in modes and not have_causal:
+        raise ParameterError(
+            "Causal mode replays each case through skelfix.stream.run_causal, which this "
+            "installation does not have yet; run with --modes two-sided.")
+    meths = _resolve_methods(methods)
+    if not meths:
+        raise ParameterError("The 'methods' parameter of bench must name at least one method.")
+
+    t_start = _time.perf_counter()
+    skipped_files: list[dict[str, str]] = []
+    if sequences is None:
+        if not data:
+            raise ParameterError("bench needs recordings: give data folders (--data DIR).")
+        sequences, skipped_files = load(data)
+    all_seqs = list(sequences)
+    seqs = [s for s in all_seqs if groups is None or s.group in groups]
+    if per_group is not None:
+        kept: dict[str, int] = {}
+        sel = []
+        for s in seqs:
+            if kept.get(s.group, 0) < per_group:
+                sel.append(s)
+                kept[s.group] = kept.get(s.group, 0) + 1
+        seqs = sel
+    if not seqs:
+        raise ParameterError(f"bench found no sequences in the groups {list(groups or [])}.")
+    by_id = {s.id: s for s in seqs}
+    joints = {s.id: list(s.truth.joints) for s in seqs}
+
+    if masks is not None:
+        cases = [c for c in load_cases(masks, joints={s.id: list(s.truth.joints) for s in all_seqs})
+                 if c.sequence in by_id]
+    else:
+        templates = real_templates({s.id: (~s.lost, s.truth.skeleton) for s in all_seqs
+                                    if s.lost is not None}) if "real" in patterns else []
+        cases = simulate_cases([(s.id, s.observed, s.truth.skeleton, s.fps) for s in seqs],
+                               gap_frames=gap_frames, patterns=patterns, reps=reps, seed=seed,
+                               templates=templates)
+    if save_masks is not None:
+        save_cases(cases, save_masks, joints=joints, seed=seed)
+
+    detect = import_module("skelfix.detect")
+    detectors = {k: getattr(detect, k, None) for k in ("joint_limit", "collision")}
+    stream_run = import_module("skelfix.stream").run_causal if "causal" in modes else None
+    lengths = {s.id: bone_lengths(s.truth) for s in seqs}
+
+    scores: dict[tuple[str, str, str, int, str], list[GapScore]] = {}
+    errors: dict[tuple[str, str, str, int, str], str] = {}
+    total = len(cases) * len(meths) * len(modes)
+    done = 0
+    for c in cases:
+        s = by_id[c.sequence]
+        n = s.truth.n_frames
+        w = int(round(context_s * s.fps))
+        a, b = max(0, c.start - w), min(n, c.stop + w)
+        truth = s.truth.positions[a:b]
+        deleted = np.zeros(truth.shape[:2], dtype=bool)
+        deleted[c.start - a:c.stop - a] = c.mask
+        inp = np.array(truth, copy=True)
+        inp[deleted] = np.nan
+        m_in = Motion(positions=inp, time=s.truth.time[a:b], skeleton=s.truth.skeleton,
+                      meta=s.truth.meta)
+        gap_sl = slice(c.start - a, c.stop - a)
+        base_counts = {}
+        for k, det in detectors.items():
+            if det is not None:
+                base_counts[k] = _count_flags(det, take_frames(
+                    Motion(positions=truth, time=m_in.time, skeleton=m_in.skeleton), gap_sl))
+        for meth in meths:
+            for md in modes:
+                key = (meth.name, s.group, c.pattern, c.gap_frames, md)
+                done += 1
+                if key in errors:
+                    if progress is not None:
+                        progress(done, total)
+                    continue
+                t0 = _time.perf_counter()
+                try:
+                    if md == "two-sided":
+                        out = fill(m_in, method=meth, max_gap_s=None)
+                    else:
+                        assert stream_run is not None
+                        out = stream_run(m_in, lookahead=0, method=meth, max_gap_s=None)
+                except Exception as e:  # a method that crashes is reported, not fatal
+                    errors[key] = f"{type(e).__name__}: {e}"[:300]
+                    if progress is not None:
+                        progress(done, total)
+                    continue
+                dt = _time.perf_counter() - t0
+                sc = score_gap(out.positions, truth, deleted, m_in.time,
+                               parents=m_in.skeleton.parents, bone_lengths_m=lengths[s.id])
+                sc.seconds, sc.n_frames = dt, m_in.n_frames
+                for k, det in detectors.items():
+                    attr = "joint_limit_introduced" if k == "joint_limit" else "collisions_introduced"
+                    if det is not None and base_counts.get(k) is not None:
+                        got = _count_flags(det, take_frames(out, gap_sl))
+                        setattr(sc, attr, None if got is None else got - base_counts[k])
+                scores.setdefault(key, []).append(sc)
+                if progress is not None:
+                    progress(done, total)
+
+    records = []
+    for key in sorted(set(scores) | set(errors), key=lambda k: (k[1], k[4], PATTERNS.index(k[2]),
+                                                                k[3], k[0])):
+        meth_name, group, pattern, g, md = key
+        rec: dict[str, Any] = {"method": meth_name, "group": group, "pattern": pattern,
+                               "gap_frames": g, "gap_s": g / 30.0, "mode": md}
+        if key in scores:
+            rec.update(aggregate(scores[key]))
+        else:
+            rec.update(aggregate([]))
+        rec["n_sequences"] = len({cc.sequence for cc in cases if (by_id[cc.sequence].group, cc.pattern,
+                                                                   cc.gap_frames) == (group, pattern, g)})
+        rec["error"] = errors.get(key)
+        records.append(rec)
+
+    meta = {
+        "skelfix_version": __version__,
+        "seed": seed,
+        "settings": {"methods": [m.name for m in meths],
+                     "method_params": {m.name: m.get_params() for m in meths},
+                     "gap_frames": list(gap_frames), "patterns": list(patterns),
+                     "modes": list(modes), "reps": reps, "context_s": context_s, "quick": quick,
+                     "masks": str(masks) if masks is not None else None},
+        "modes_skipped": skipped_modes,
+        "data": [{"sequence": s.id, "group": s.group, "frames": s.truth.n_frames,
+                  "fps": round(s.fps, 3), "file": Path(s.source).name} for s in seqs],
+        "skipped_files": skipped_files,
+        "n_cases": len(cases),
+        "machine": machine_info(),
+        "wall_s": _time.perf_counter() - t_start,
+        "detectors": {k: v is not None for k, v in detectors.items()},
+    }
+    return BenchmarkResult(records, meta, cases)
+
+
+def records_by(records: Seq[Mapping[str, Any]], /, **where: Any) -> list[Mapping[str, Any]]:
+    """The records matching every ``key=value`` given."""
+    return [r for r in records if all(r.get(k) == v for k, v in where.items())]
