@@ -11,12 +11,12 @@ Modules: :mod:`~skelfix.bench.data` (finding, reading, grouping, BVH mapping, re
 
 from __future__ import annotations
 
-from .data import Sequence, load
+from .data import Sequence, from_motion, load
 from .gaps import GAP_FRAMES, MODES, PATTERNS, GapCase, load_cases, save_cases, simulate_cases
 from .metrics import aggregate, score_gap
 from .report import to_markdown, write_json, write_markdown
 from .run import QUICK, BenchmarkResult, run_benchmark
 
-__all__ = ["run_benchmark", "BenchmarkResult", "QUICK", "Sequence", "load", "GapCase",
+__all__ = ["run_benchmark", "BenchmarkResult", "QUICK", "Sequence", "load", "from_motion", "GapCase",
            "simulate_cases", "save_cases", "load_cases", "score_gap", "aggregate",
            "to_markdown", "write_json", "write_markdown", "GAP_FRAMES", "PATTERNS", "MODES"]

@@ -23,7 +23,7 @@ from ..motion import Motion, observed_mask
 from ..skeleton import Skeleton
 from ..skeletons import get as get_skeleton
 
-__all__ = ["Sequence", "find_files", "load", "group_of", "map_bvh", "resample", "BVH_SCHEMES"]
+__all__ = ["Sequence", "find_files", "load", "from_motion", "group_of", "map_bvh", "resample", "BVH_SCHEMES"]
 
 #: tracker skeleton name -> benchmark group
 GROUPS = {"azure_kinect": "azure", "orbbec_femto": "azure", "kinect_v2": "kinect_v2",
@@ -218,6 +218,20 @@ def resample(motion: Motion, /, fps: float = BENCH_FPS) -> Motion:
     meta = {**dict(motion.meta), "fps": fps, "resampled_from_fps": src}
     return Motion(positions=pos, time=t, skeleton=motion.skeleton, confidence=None, meta=meta,
                   history=motion.history)
+
+
+def from_motion(motion: Motion, /, *, id: str, source: str = "") -> Sequence:
+    """A benchmark sequence from a Motion already in memory (BVH motions are mapped and resampled).
+
+    Raises
+    ------
+    DataError
+        The motion is optical markers or has no joint hierarchy.
+    """
+    s = _prepare(motion, id, source or str(motion.meta.get("source", "")))
+    if s is None:
+        raise DataError(f"{id}: optical markers, not joints; the benchmark needs a skeleton")
+    return s
 
 
 def _prepare(m: Motion, sid: str, source: str) -> Sequence | None:
