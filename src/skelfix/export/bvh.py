@@ -1,0 +1,193 @@
+"""BVH export with joint rotations derived from joint positions (Blender, MotionBuilder, bvhio...).
+
+The file follows the Biovision convention every importer reads: a ``HIERARCHY`` of joints with rest
+``OFFSET`` s, the root with six channels (``Xposition Yposition Zposition`` then the three
+rotations), every other joint with three rotation channels in the same order, and a ``MOTION``
+block with one line per frame. Rotations are intrinsic Euler angles in degrees in the channel order
+(``ZXY`` by default: ``R = Rz @ Rx @ Ry``), unwrapped over time so no channel jumps by 360.
+
+Axes, units, rest pose, twist and missing-joint rules are those of
+:mod:`skelfix.export._kinematics`: Y up, subject facing +Z, metres by default (``units="cm"`` for
+tools that expect centimetres), T-pose rest with calibrated bone lengths. With ``lengths="exact"``
+every joint also gets ``Xposition Yposition Zposition`` channels that carry its per-frame offset, so
+the file reproduces the input positions exactly. Those channels *replace* the joint's ``OFFSET``, as
+Blender, bvhio and MotionBuilder read them (MotionBuilder writes such files with the channels equal
+to the ``OFFSET`` at rest); a reader that adds ``OFFSET`` and channels misplaces such joints. The
+root's ``OFFSET`` is always zero, so both readings agree for the root. The default ``"calibrated"`` writes rotations only, the form retargeting
+tools expect.
+
+BVH needs a constant frame rate: ``Frame Time`` is ``1 / motion.fps``; frames the tracker dropped
+are not re-inserted (resample first if the timing matters).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from .._errors import ParameterError, check_param
+from ..io._atomic import atomic_write, refuse_input_overwrite
+from ..motion import Motion
+from ._kinematics import Axes, Kinematics, Rest, solve
+
+__all__ = ["write_bvh", "euler_channels"]
+
+_UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
+_ORDERS = ("ZXY", "ZYX", "XYZ", "XZY", "YXZ", "YZX")
+
+
+def euler_channels(kin: Kinematics, rotation_order: str = "ZXY") -> NDArray[np.float64]:
+    """``(n_frames, n_joints, 3)`` intrinsic Euler angles in degrees, in ``rotation_order``, unwrapped."""
+    n, nj = kin.local.shape[:2]
+    with warnings.catch_warnings():
+        # gimbal lock: scipy still returns angles that give the same rotation
+        warnings.simplefilter("ignore", UserWarning)
+        eul = Rotation.from_quat(kin.local.reshape(-1, 4)).as_euler(rotation_order, degrees=True)
+    eul = eul.reshape(n, nj, 3)
+    if n > 1:
+        eul = np.unwrap(eul, period=360.0, axis=0)
+    return eul
+
+
+def _name(s: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "_-." else "_" for ch in s) or "joint"
+
+
+def write_bvh(
+    motion: Motion | Sequence[Motion],
+    path: str | os.PathLike[str],
+    /,
+    *,
+    rotation_order: str = "ZXY",
+    units: Literal["m", "cm", "mm"] = "m",
+    axes: Axes = "auto",
+    rest: Rest = "tpose",
+    lengths: Literal["calibrated", "exact"] = "calibrated",
+    orientations: NDArray[np.float64] | None = None,
+    precision: int = 6,
+) -> list[Path]:
+    """Write a motion as BVH with root translation and per-joint rotations.
+
+    Parameters
+    ----------
+    motion
+        One body, or several: several bodies go to one file each, ``<stem>.body<ID>.bvh`` beside
+        ``path`` (BVH holds one skeleton).
+    path
+        Target file; written atomically, never the motion's own source file.
+    rotation_order
+        Euler channel order, one of ``ZXY`` (default), ``ZYX``, ``XYZ``, ``XZY``, ``YXZ``, ``YZX``;
+        intrinsic, i.e. ``ZXY`` means ``R = Rz @ Rx @ Ry``.
+    units
+        Length unit of offsets and positions in the file.
+    axes, rest, lengths, orientations
+        See :func:`skelfix.export._kinematics.solve`. ``orientations`` (Azure Kinect joint
+        orientations, ``w, x, y, z``) sets the twist of single-child joints.
+    precision
+        Decimals written.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+
+    Notes
+    -----
+    NaN joints (unrepaired gaps) hold their last rotation; a NaN root holds its last position.
+    Leaf joints (hand tips, feet, face points) are ``JOINT`` s with zero rotation and a short
+    ``End Site`` along their bone, so their positions survive the round trip.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, pathlib
+    >>> from skelfix import Motion, skeletons
+    >>> sk = skeletons.get("kinect_v1")
+    >>> rng = np.random.default_rng(0)
+    >>> m = Motion(positions=rng.normal(size=(4, 20, 3)), time=np.arange(4) / 30, skeleton=sk)
+    >>> out = write_bvh(m, pathlib.Path(tempfile.mkdtemp()) / "a.bvh")
+    >>> out[0].read_text().splitlines()[0]
+    'HIERARCHY'
+    """
+    order = rotation_order.upper() if isinstance(rotation_order, str) else rotation_order
+    check_param("write_bvh", "rotation_order", rotation_order, order in _ORDERS, f"one of {_ORDERS}")
+    check_param("write_bvh", "units", units, units in _UNITS, "'m', 'cm' or 'mm'")
+    check_param("write_bvh", "precision", precision, isinstance(precision, int) and 1 <= precision <= 12,
+                "an int in 1..12")
+    p = Path(path)
+    motions = [motion] if isinstance(motion, Motion) else list(motion)
+    if not motions:
+        raise ParameterError("write_bvh needs at least one Motion; got an empty list.")
+    if len(motions) > 1 and orientations is not None:
+        raise ParameterError("write_bvh: 'orientations' can only be given for a single body.")
+    targets = [p] if len(motions) == 1 else [
+        p.with_name(f"{p.stem}.body{m.meta.get('body_id', i)}{p.suffix}") for i, m in enumerate(motions)
+    ]
+    refuse_input_overwrite(motions, p)
+    for m, t in zip(motions, targets, strict=True):
+        refuse_input_overwrite([m], t)
+        kin = solve(m, axes=axes, rest=rest, lengths=lengths, orientations=orientations)
+        text = _bvh_text(kin, m.fps, order, _UNITS[units], precision)
+        with atomic_write(t, "w", encoding="ascii", newline="\n") as f:
+            f.write(text)
+    return targets
+
+
+def _bvh_text(kin: Kinematics, fps: float, order: str, scale: float, precision: int) -> str:
+    n, nj = kin.local.shape[:2]
+    children: list[list[int]] = [[] for _ in range(nj)]
+    for c, par in enumerate(kin.parents):
+        if par >= 0:
+            children[par].append(c)
+    rot_ch = " ".join(f"{a}rotation" for a in order)
+    exact = kin.translations is not None
+    fmt = f"{{:.{precision}f}}"
+    lines = ["HIERARCHY"]
+    channel_blocks: list[NDArray[np.float64]] = []
+    eul = euler_channels(kin, order)
+    root = kin.order[0]
+
+    def emit(j: int, depth: int) -> None:
+        ind = "\t" * depth
+        kw = "ROOT" if j == root else "JOINT"
+        lines.append(f"{ind}{kw} {_name(kin.joints[j])}")
+        lines.append(f"{ind}{{")
+        # the root's OFFSET is zero so that readers that add OFFSET to the position channels and
+        # readers that replace it (Blender, bvhio, MotionBuilder) agree
+        off = np.zeros(3) if j == root else kin.offsets[j] * scale
+        lines.append(f"{ind}\tOFFSET " + " ".join(fmt.format(v) for v in off))
+        if j == root or exact:
+            lines.append(f"{ind}\tCHANNELS 6 Xposition Yposition Zposition {rot_ch}")
+            tr = kin.root_position if j == root else kin.translations[:, j]  # type: ignore[index]
+            channel_blocks.append(tr * scale)
+        else:
+            lines.append(f"{ind}\tCHANNELS 3 {rot_ch}")
+        channel_blocks.append(eul[:, j])
+        if children[j]:
+            for c in children[j]:
+                emit(c, depth + 1)
+        else:
+            length = float(np.linalg.norm(kin.offsets[j])) if j != root else 0.0
+            d = kin.offsets[j] / length if length > 0 else np.array([0.0, 1.0, 0.0])
+            end = d * max(0.25 * length, 0.02) * scale
+            lines.append(f"{ind}\tEnd Site")
+            lines.append(f"{ind}\t{{")
+            lines.append(f"{ind}\t\tOFFSET " + " ".join(fmt.format(v) for v in end))
+            lines.append(f"{ind}\t}}")
+        lines.append(f"{ind}}}")
+
+    emit(root, 0)
+    frame_time = 1.0 / fps if np.isfinite(fps) and fps > 0 else 1.0 / 30.0
+    lines.append("MOTION")
+    lines.append(f"Frames: {n}")
+    lines.append(f"Frame Time: {frame_time:.8f}")
+    data = np.concatenate(channel_blocks, axis=1) if channel_blocks else np.zeros((n, 0))
+    data = np.where(np.abs(data) < 0.5 * 10.0**-precision, 0.0, data)  # no "-0.000000"
+    body = "\n".join(" ".join(fmt.format(v) for v in row) for row in data)
+    return "\n".join(lines) + "\n" + body + "\n"
