@@ -1,0 +1,332 @@
+"""C3D marker files, through ``ezc3d`` (optional dependency: ``pip install 'skelfix[c3d]'``).
+
+Reading: every 3-D point (POINT:LABELS, duplicates made unique with ``#2``...) becomes a joint of a
+generic skeleton with no hierarchy (``skeleton.name == "markers"``); positions are converted from
+POINT:UNITS (default mm) to metres; a point whose residual is negative, or whose coordinates are all
+exactly zero, is missing (NaN). The rate is POINT:RATE (the header's rate when the parameter is
+absent), ``meta['fps']``; time is ``arange(n) / rate`` (C3D has no time stamps).
+
+Known-bad files: C3D writers in the wild break the standard (the c3d.org ``sample13`` files Dance and
+golfswing store ANALOG:OFFSET as floats and POINT:DATA_START = 0; others have unknown parameter
+types). ezc3d refuses those even with ``ignore_bad_formatting``; skelfix then reads the point data
+with a small built-in reader of the C3D block layout (header, parameter section, float or
+scaled-integer point records, analog samples skipped; Intel, DEC and MIPS processors), and records
+``meta['c3d_reader'] = "skelfix"`` with ezc3d's complaint in ``meta['c3d_note']``. The built-in reader
+is checked against ezc3d on the files ezc3d does read (tests). A file shorter than its header says
+is reported as truncated.
+
+Writing (ezc3d): points in millimetres, residual -1 for missing samples, POINT:RATE from the motion's
+rate.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._errors import FileFormatError, MissingDependencyError
+from ..motion import Motion
+from ..skeleton import Skeleton
+from . import FormatSpec, register
+from ._atomic import atomic_path
+from ._common import base_meta, read_bytes
+
+__all__ = ["read_c3d", "write_c3d", "read_c3d_builtin"]
+
+_UNIT = {"mm": 0.001, "cm": 0.01, "m": 1.0, "dm": 0.1, "in": 0.0254, "inch": 0.0254}
+
+
+def _ezc3d() -> Any:
+    try:
+        import ezc3d
+    except ImportError:
+        raise MissingDependencyError("ezc3d", "c3d", "Reading and writing C3D files") from None
+    return ezc3d
+
+
+def _sniff(head: bytes) -> bool:
+    return len(head) >= 512 and head[1] == 0x50
+
+
+# -- the built-in reader of the C3D block layout ------------------------------------------------
+def _dec_to_ieee(raw: NDArray[np.uint8]) -> NDArray[np.float32]:
+    """DEC (VAX F) floats, as stored by C3D 'DEC' processors, to IEEE float32."""
+    b = raw.reshape(-1, 4)[:, [2, 3, 0, 1]].copy()
+    v = b.view("<f4").reshape(-1) / 4.0
+    return v.astype(np.float32)
+
+
+class _Params:
+    """The parameter section as ``{(GROUP, PARAM): value}``; unknown types are skipped."""
+
+    def __init__(self, path: Path, buf: bytes, proc: int):
+        self.path = path
+        self.proc = proc
+        self.values: dict[tuple[str, str], Any] = {}
+        self._parse(buf)
+
+    def _i16(self, b: bytes) -> int:
+        return int(struct.unpack(">h" if self.proc == 86 else "<h", b)[0])
+
+    def _floats(self, b: bytes) -> NDArray[np.float32]:
+        a = np.frombuffer(b, dtype=np.uint8)
+        if self.proc == 85:
+            return _dec_to_ieee(a)
+        return np.frombuffer(b, dtype=">f4" if self.proc == 86 else "<f4").astype(np.float32)
+
+    def _parse(self, buf: bytes) -> None:
+        groups: dict[int, str] = {}
+        pending: list[tuple[int, str, Any]] = []
+        k = 4
+        while k + 2 <= len(buf):
+            nlen = struct.unpack("b", buf[k:k + 1])[0]
+            gid = struct.unpack("b", buf[k + 1:k + 2])[0]
+            if nlen == 0:
+                break
+            nlen = abs(nlen)
+            name = buf[k + 2:k + 2 + nlen].decode("latin-1").strip().upper()
+            off_at = k + 2 + nlen
+            if off_at + 2 > len(buf):
+                break
+            nxt = self._i16(buf[off_at:off_at + 2])
+            body = off_at + 2
+            if gid < 0:
+                groups[-gid] = name
+            else:
+                try:
+                    pending.append((gid, name, self._value(buf, body)))
+                except (struct.error, ValueError, IndexError):
+                    pass  # a parameter we cannot decode is not one we need
+            if nxt <= 0:
+                break
+            k = off_at + nxt
+        for gid, name, val in pending:
+            self.values[(groups.get(gid, f"#{gid}"), name)] = val
+
+    def _value(self, buf: bytes, at: int) -> Any:
+        typ = struct.unpack("b", buf[at:at + 1])[0]
+        nd = buf[at + 1]
+        dims = list(buf[at + 2:at + 2 + nd])
+        at += 2 + nd
+        count = int(np.prod(dims)) if dims else 1
+        size = {-1: 1, 1: 1, 2: 2, 4: 4}.get(typ)
+        if size is None:
+            raise ValueError("unknown parameter type")
+        raw = buf[at:at + count * size]
+        if len(raw) != count * size:
+            raise ValueError("short parameter")
+        if typ == -1:
+            if nd <= 1:
+                return raw.decode("latin-1").rstrip()
+            w = dims[0]
+            return [raw[i:i + w].decode("latin-1").strip() for i in range(0, len(raw), w)]
+        if typ == 1:
+            return np.frombuffer(raw, dtype=np.uint8).astype(np.int64)
+        if typ == 2:
+            return np.frombuffer(raw, dtype=">i2" if self.proc == 86 else "<i2").astype(np.int64)
+        return self._floats(raw).astype(np.float64)
+
+    def get(self, group: str, name: str, default: Any = None) -> Any:
+        return self.values.get((group, name), default)
+
+
+def _first(v: Any, default: Any) -> Any:
+    if v is None:
+        return default
+    if isinstance(v, np.ndarray):
+        return v.reshape(-1)[0] if v.size else default
+    if isinstance(v, list):
+        return v[0] if v else default
+    return v
+
+
+def _layout(path: Path, raw: bytes) -> dict[str, Any]:
+    if len(raw) < 512:
+        raise FileFormatError(path, f"only {len(raw)} bytes; a C3D file has a 512-byte header",
+                              where="byte 0", fix="the file is truncated; re-export it")
+    if raw[1] != 0x50:
+        raise FileFormatError(path, "not a C3D file (byte 2 of the header is not 0x50)", where="byte 1",
+                              fix="check the file, or pass format=... for another layout")
+    pblock = raw[0]
+    pstart = (pblock - 1) * 512
+    if pblock < 1 or pstart + 4 > len(raw):
+        raise FileFormatError(path, f"the parameter section (block {pblock}) lies past the end of the file",
+                              where="byte 0", fix="the file is truncated or damaged; re-export it")
+    n_pblocks, proc = raw[pstart + 2], raw[pstart + 3]
+    if proc not in (84, 85, 86):
+        raise FileFormatError(path, f"unknown processor type {proc}", where=f"byte {pstart + 3}",
+                              fix="the file is damaged or not C3D")
+    end = ">" if proc == 86 else "<"
+    h = struct.unpack(end + "8H", raw[2:18])
+    n_points, analog_total, first, last = h[0], h[1], h[2], h[3]
+    if proc == 85:
+        scale_h = float(_dec_to_ieee(np.frombuffer(raw[12:16], np.uint8))[0])
+        rate_h = float(_dec_to_ieee(np.frombuffer(raw[20:24], np.uint8))[0])
+    else:
+        scale_h = struct.unpack(end + "f", raw[12:16])[0]
+        rate_h = struct.unpack(end + "f", raw[20:24])[0]
+    data_block = struct.unpack(end + "H", raw[16:18])[0]
+    # some writers understate the parameter block count (Dance.c3d: 3, but data starts at block 8)
+    pend = min(len(raw), max(pstart + max(1, n_pblocks) * 512, (data_block - 1) * 512))
+    prm = _Params(path, raw[pstart:pend], proc)
+    return {"n_points": n_points, "analog_total": analog_total, "first": first, "last": last,
+            "scale_h": scale_h, "rate_h": rate_h, "data_block": data_block, "proc": proc, "params": prm}
+
+
+def read_c3d_builtin(path: str | Path, /) -> tuple[NDArray[np.float64], NDArray[np.float64], list[str],
+                                                   float, str]:
+    """Point data of a C3D file with skelfix's own reader.
+
+    Returns
+    -------
+    xyz, residual, labels, rate, units
+        ``xyz`` ``(n_frames, n_points, 3)`` in file units, ``residual`` ``(n_frames, n_points)``
+        (negative = invalid), the labels, POINT:RATE (else the header rate) and POINT:UNITS.
+    """
+    p = Path(path)
+    raw = read_bytes(p)
+    L = _layout(p, raw)
+    prm: _Params = L["params"]
+    n_points = int(_first(prm.get("POINT", "USED"), L["n_points"]))
+    scale = float(_first(prm.get("POINT", "SCALE"), L["scale_h"]))
+    rate = float(_first(prm.get("POINT", "RATE"), L["rate_h"]))
+    start = int(_first(prm.get("POINT", "DATA_START"), 0)) or L["data_block"]
+    n_frames = L["last"] - L["first"] + 1
+    pf = prm.get("POINT", "FRAMES")
+    if L["last"] == 65535 and pf is not None and int(_first(pf, 0)) > n_frames:
+        n_frames = int(_first(pf, 0))  # the 16-bit header field overflowed
+    if n_frames <= 0:
+        raise FileFormatError(p, f"the header gives {n_frames} frames", where="byte 6",
+                              fix="the file holds no frames")
+    is_float = scale < 0
+    item = 4 if is_float else 2
+    per_frame = (4 * n_points + L["analog_total"]) * item
+    off = (start - 1) * 512
+    need = off + per_frame * n_frames
+    if need > len(raw):
+        have = max(0, (len(raw) - off) // per_frame) if per_frame else 0
+        raise FileFormatError(
+            p, f"the file ends after {have} of {n_frames} frames ({len(raw)} of {need} bytes; "
+            "it is truncated)", where=f"byte {len(raw)}", fix="re-export or re-copy the complete file",
+        )
+    block = raw[off:need]
+    endian = ">" if L["proc"] == 86 else "<"
+    if is_float:
+        if L["proc"] == 85:
+            vals = _dec_to_ieee(np.frombuffer(block, np.uint8)).astype(np.float64)
+        else:
+            vals = np.frombuffer(block, dtype=endian + "f4").astype(np.float64)
+    else:
+        vals = np.frombuffer(block, dtype=endian + "i2").astype(np.float64)
+    vals = vals.reshape(n_frames, -1)[:, :4 * n_points].reshape(n_frames, n_points, 4)
+    if is_float:
+        xyz = vals[..., :3]
+        res = vals[..., 3]
+    else:
+        xyz = vals[..., :3] * abs(scale)
+        res = vals[..., 3]
+    labels = prm.get("POINT", "LABELS") or []
+    if isinstance(labels, str):
+        labels = [labels]
+    labels = list(labels)
+    for extra in ("LABELS2", "LABELS3"):
+        more = prm.get("POINT", extra)
+        if more:
+            labels += [more] if isinstance(more, str) else list(more)
+    labels = (labels + [f"POINT{i + 1}" for i in range(len(labels), n_points)])[:n_points]
+    units = str(_first(prm.get("POINT", "UNITS"), "mm") or "mm").strip("\x00 ").lower() or "mm"
+    return xyz, res, labels, rate, units
+
+
+def _unique(labels: Sequence[str]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for i, lab in enumerate(labels):
+        lab = lab.strip() or f"POINT{i + 1}"
+        if lab in seen:
+            seen[lab] += 1
+            lab = f"{lab}#{seen[lab]}"
+        else:
+            seen[lab] = 1
+        out.append(lab)
+    return out
+
+
+def read_c3d(path: str | Path, /) -> Motion:
+    """Read the 3-D points of a C3D file as a marker Motion (metres, NaN where invalid)."""
+    p = Path(path)
+    ez = _ezc3d()
+    raw = p.read_bytes()
+    _layout(p, raw)  # clear errors for non-C3D / truncated headers before ezc3d sees the file
+    note = None
+    try:
+        c = ez.c3d(str(p), ignore_bad_formatting=True)
+        pts = np.asarray(c["data"]["points"], dtype=np.float64)  # (4, n_points, n_frames)
+        xyz = np.transpose(pts[:3], (2, 1, 0))
+        res = np.asarray(c["data"]["meta_points"]["residuals"], dtype=np.float64)[0].T
+        prm = c["parameters"]["POINT"]
+        labels = list(prm["LABELS"]["value"])
+        rate = float(np.asarray(prm["RATE"]["value"]).reshape(-1)[0]) if "RATE" in prm else \
+            float(c["header"]["points"]["frame_rate"])
+        u = prm.get("UNITS", {}).get("value", ["mm"])
+        units = (u[0] if u else "mm").strip("\x00 ").lower() or "mm"
+        labels = (labels + [f"POINT{i + 1}" for i in range(len(labels), xyz.shape[1])])[:xyz.shape[1]]
+        reader = "ezc3d"
+    except (OSError, ValueError, RuntimeError, IndexError, KeyError) as e:
+        note = f"ezc3d refused the file: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
+        xyz, res, labels, rate, units = read_c3d_builtin(p)
+        reader = "skelfix"
+    else:
+        # ezc3d may pad a truncated file silently: check that every frame the header promises is there
+        read_c3d_builtin(p)
+    scale = _UNIT.get(units, 0.001)
+    pos = xyz * scale
+    bad = (res < 0) | (xyz == 0).all(axis=-1) | ~np.isfinite(xyz).all(axis=-1)
+    pos[bad] = np.nan
+    if not rate > 0:
+        raise FileFormatError(p, f"the frame rate is {rate}", where="POINT:RATE",
+                              fix="the file is damaged; re-export it with a frame rate")
+    sk = Skeleton.generic("markers", _unique(labels))
+    meta = base_meta(p, format="c3d", device=None, units=units, fps=rate, c3d_reader=reader)
+    if note:
+        meta["c3d_note"] = note
+    return Motion(positions=pos, time=np.arange(pos.shape[0]) / rate, skeleton=sk, meta=meta)
+
+
+def write_c3d(motion: Motion | Sequence[Motion], path: str | Path, /) -> None:
+    """Write the positions as C3D points (mm) with ezc3d; missing samples get residual -1."""
+    p = Path(path)
+    if not isinstance(motion, Motion):
+        raise FileFormatError(p, "a C3D file holds one marker set", fix="write one Motion per file")
+    ez = _ezc3d()
+    c = ez.c3d()
+    rate = motion.fps
+    if not np.isfinite(rate) or rate <= 0:
+        rate = 30.0
+    c["parameters"]["POINT"]["RATE"]["value"] = [float(rate)]
+    c["parameters"]["POINT"]["LABELS"]["value"] = list(motion.joints)
+    c["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    pos = motion.positions * 1000.0
+    miss = np.isnan(pos[..., 0])
+    pts = np.ones((4, motion.n_joints, motion.n_frames))
+    pts[:3] = np.transpose(np.where(miss[..., None], 0.0, pos), (2, 1, 0))
+    c["data"]["points"] = pts
+    res = np.where(miss, -1.0, 0.0).T[None]
+    c["data"]["meta_points"] = {"residuals": res, "camera_masks": np.zeros((7, *res.shape[1:]), dtype=bool)}
+    with atomic_path(p) as tmp:
+        c.write(str(tmp))
+
+
+register(FormatSpec(
+    name="c3d",
+    suffixes=(".c3d",),
+    description="C3D marker trajectories (ezc3d; tolerant built-in reader for non-standard files)",
+    reader=read_c3d,
+    writer=write_c3d,
+    sniff=_sniff,
+))
