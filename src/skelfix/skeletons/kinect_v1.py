@@ -30,10 +30,50 @@ def _pairs() -> tuple[tuple[int, int], ...]:
     return tuple((idx[j], idx[j.replace("Left", "Right")]) for j in JOINTS if j.endswith("Left"))
 
 
+# Range of motion as the angle between a joint's incoming and outgoing bone (180 = straight;
+# elbows and knees signed, > 180 = hyperextension). Sources per row: docs/joint_limits.md.
+ANGLE_LIMITS: dict[str, tuple[float, float]] = {
+    "Spine": (100.0, 180.0),
+    "ShoulderCenter": (120.0, 180.0),
+    "ShoulderLeft": (20.0, 180.0),
+    "ShoulderRight": (20.0, 180.0),
+    "ElbowLeft": (30.0, 195.0),
+    "ElbowRight": (30.0, 195.0),
+    "HipLeft": (45.0, 180.0),
+    "HipRight": (45.0, 180.0),
+    "KneeLeft": (40.0, 195.0),
+    "KneeRight": (40.0, 195.0),
+    "AnkleLeft": (60.0, 165.0),
+    "AnkleRight": (60.0, 165.0),
+}
+
+# Capsule radius (m) around the bone ending at each joint, adult of average build, kept below
+# body surface radii so that touching is not interpenetration (docs/detection.md).
+SEGMENT_RADII_M: dict[str, float] = {
+    "Spine": 0.1,
+    "ShoulderCenter": 0.1,
+    "Head": 0.09,
+    "ElbowLeft": 0.045,
+    "ElbowRight": 0.045,
+    "WristLeft": 0.035,
+    "WristRight": 0.035,
+    "HandLeft": 0.03,
+    "HandRight": 0.03,
+    "KneeLeft": 0.065,
+    "KneeRight": 0.065,
+    "AnkleLeft": 0.045,
+    "AnkleRight": 0.045,
+    "FootLeft": 0.035,
+    "FootRight": 0.035,
+}
+
+
 SKELETON = Skeleton(
     name="kinect_v1",
     joints=JOINTS,
     parents=PARENTS,
     symmetric_pairs=_pairs(),
+    angle_limits=ANGLE_LIMITS,
+    segment_radii_m=SEGMENT_RADII_M,
     source="Kinect for Windows SDK 1.8, NUI_SKELETON_POSITION_INDEX and SkeletonBasics bone list",
 )
