@@ -31,6 +31,8 @@ GROUPS = {"azure_kinect": "azure", "orbbec_femto": "azure", "kinect_v2": "kinect
 MARKER_FORMATS = ("c3d", "trc")
 BENCH_FPS = 30.0
 MIN_SECONDS = 3.0
+#: a mapped BVH joint never farther than this from an earlier mapped joint is dropped (metres)
+COINCIDENT_M = 0.02
 
 #: Azure Kinect joint <- BVH joint, per naming scheme of the CMU BVH conversions (a BVH joint's
 #: position is its origin, the rotation centre). The scheme is recognised by its forearm/elbow joint
@@ -174,8 +176,10 @@ def _subset_skeleton(names: Seq[str]) -> Skeleton:
 def map_bvh(motion: Motion, /) -> Motion:
     """An optical BVH motion mapped by joint name onto (a subset of) the Azure Kinect joints.
 
-    Azure joints with no BVH counterpart are absent; the result's skeleton is the Azure Kinect
-    hierarchy restricted to the mapped joints (``azure_kinect_subset``).
+    Azure joints with no BVH counterpart are absent, and so are joints that never leave another
+    mapped joint by :data:`COINCIDENT_M` (BVH joints with zero offsets, e.g. CMU's finger base on
+    the wrist); the result's skeleton is the Azure Kinect hierarchy restricted to the mapped
+    joints (``azure_kinect_subset``).
     """
     have = {j: i for i, j in enumerate(motion.joints)}
     scheme = next((t for key, t in BVH_SCHEMES.items() if key in have), {})
@@ -184,6 +188,14 @@ def map_bvh(motion: Motion, /) -> Motion:
         if scheme.get(j) in have:
             names.append(j)
             cols.append(have[scheme[j]])
+    # joints that sit on another mapped joint (zero BVH offsets) carry no information of their own
+    keep: list[int] = []
+    for k in range(len(names)):
+        p = motion.positions[:, cols[k]]
+        if all(np.nanmax(np.linalg.norm(p - motion.positions[:, cols[q]], axis=1), initial=0.0)
+               >= COINCIDENT_M for q in keep):
+            keep.append(k)
+    names, cols = [names[k] for k in keep], [cols[k] for k in keep]
     if len(names) < 10:
         raise DataError(
             f"{motion.meta.get('source', 'BVH motion')}: only {len(names)} BVH joints map onto the "
