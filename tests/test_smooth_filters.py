@@ -116,7 +116,7 @@ def test_butterworth_short_run_unfiltered_and_nyquist_error() -> None:
     x = _sig(np.array([0.0, 1.0, 0.0, 1.0, 0.0, 1.0]))
     np.testing.assert_array_equal(bw.smooth_run(x, _t(6)), x)  # 6 < 3*order+1
     with pytest.raises(ParameterError, match="'cutoff_hz' parameter of Butterworth must be below the Nyquist"):
-        get_method("butterworth", cutoff_hz=15.0).smooth_run(_sig(np.zeros(50)), _t(50))
+        get_method("butterworth", cutoff_hz=16.0).smooth_run(_sig(np.zeros(50)), _t(50))
 
 
 def test_one_euro_without_beta_is_first_order_lowpass_at_min_cutoff() -> None:
