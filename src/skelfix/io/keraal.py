@@ -10,7 +10,8 @@ Both are space-separated floats, one frame per line, no header, no time stamps
   frame count for the same trial; the dataset does not state it).
 
 The rate is the ``fps`` option; the default is recorded as ``meta['fps_assumed']``. A Motion holds
-positions only: read the quaternions (xyzw in the file) with :func:`read_keraal_orientations`. A joint at exactly (0, 0, 0) reads as NaN.
+positions only: read the quaternions (xyzw in the file) with :func:`read_keraal_orientations`.
+A joint at exactly (0, 0, 0) reads as NaN.
 There is no tracking state, so ``confidence`` is None.
 """
 
