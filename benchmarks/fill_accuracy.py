@@ -1,0 +1,112 @@
+"""Accuracy of the paper's fill methods against per-coordinate interpolation on real recordings.
+
+Follows ``BENCHMARK.md`` (two-sided mode): seeded gaps cut into observed data, filled, scored on
+the deleted entries only. Uses the benchmark's own data loading and gap simulation
+(:mod:`skelfix.bench.data`, :mod:`skelfix.bench.gaps`) so the figures match ``skelfix bench``.
+
+Run::
+
+    python benchmarks/fill_accuracy.py DATA_DIR [DATA_DIR ...] [--reps 10] [--methods ...]
+
+Prints, per group, pattern and gap length, the mean MED (mm) per method, the best interpolation
+(linear / pchip / spline), and the ratio of each bone-based method to it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time as _time
+from collections import defaultdict
+
+import numpy as np
+
+import skelfix
+from skelfix.bench.data import load
+from skelfix.bench.gaps import simulate_cases
+from skelfix.calibrate import bone_length_series
+
+INTERP = ("linear", "pchip", "spline")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("data", nargs="+")
+    ap.add_argument("--reps", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--gaps", type=int, nargs="+", default=[3, 6, 15, 30, 60])
+    ap.add_argument("--patterns", nargs="+", default=["joint", "chain"])
+    ap.add_argument("--methods", nargs="+", default=[*INTERP, "static", "dynamic", "dsra"])
+    ap.add_argument("--param", action="append", default=[],
+                    help="METHOD.NAME=VALUE (python literal) for a method parameter")
+    args = ap.parse_args()
+    params: dict[str, dict[str, object]] = defaultdict(dict)
+    import ast
+    for p in args.param:
+        k, v = p.split("=", 1)
+        m, n = k.split(".", 1)
+        params[m][n] = ast.literal_eval(v)
+    seqs, _ = load(args.data)
+    byid = {s.id: s for s in seqs}
+    cases = simulate_cases([(s.id, s.observed, s.truth.skeleton, s.fps) for s in seqs],
+                           gap_frames=args.gaps, patterns=args.patterns, reps=args.reps,
+                           seed=args.seed)
+    lengths = {s.id: np.nanmedian(bone_length_series(np.asarray(s.truth.positions),
+                                                     s.truth.skeleton.parents), axis=0)
+               for s in seqs}
+    med: dict[tuple, list[float]] = defaultdict(list)
+    bone: dict[tuple, list[float]] = defaultdict(list)
+    secs: dict[str, float] = defaultdict(float)
+    for c in cases:
+        s = byid[c.sequence]
+        truth = np.asarray(s.truth.positions)
+        pos = truth.copy()
+        sl = slice(c.start, c.stop)
+        pos[sl][c.mask] = np.nan
+        m = s.truth.replace(positions=pos)
+        for meth in args.methods:
+            t0 = _time.perf_counter()
+            out = skelfix.fill(m, method=meth, max_gap_s=None, **params.get(meth, {}))
+            secs[meth] += _time.perf_counter() - t0
+            got = np.asarray(out.positions)[sl][c.mask]
+            err = np.linalg.norm(got - truth[sl][c.mask], axis=1) * 1000
+            key = (s.group, c.pattern, c.gap_frames, meth)
+            med[key].append(float(np.nanmean(err)) if np.isfinite(err).any() else np.nan)
+            bl = bone_length_series(np.asarray(out.positions)[sl], s.truth.skeleton.parents)
+            sk = s.truth.skeleton
+            touch = c.mask.copy()
+            for ch, par in sk.bones:
+                touch[:, ch] |= c.mask[:, par]
+            d = np.abs(bl - lengths[s.id][None, :])[touch & np.isfinite(bl)] * 1000
+            if d.size:
+                bone[key].append(float(d.mean()))
+    groups = sorted({k[0] for k in med})
+    print(f"cases={len(cases)} reps={args.reps} seed={args.seed}")
+    for g in groups:
+        for pat in args.patterns:
+            rows = sorted({k[2] for k in med if k[0] == g and k[1] == pat})
+            if not rows:
+                continue
+            print(f"\n[{g} / {pat}]  mean MED mm (n gaps); ratio = method / best interpolation")
+            hdr = "gap " + "".join(f"{mm:>10}" for mm in args.methods) + "   best-int  " + \
+                "  ".join(f"{mm}/bi" for mm in args.methods if mm not in INTERP)
+            print(hdr)
+            for gf in rows:
+                vals = {mm: float(np.nanmean(med[(g, pat, gf, mm)])) for mm in args.methods}
+                n = len(med[(g, pat, gf, args.methods[0])])
+                ints = [mm for mm in args.methods if mm in INTERP]
+                bi = min(ints, key=lambda mm: vals[mm]) if ints else None
+                line = f"{gf:>3} " + "".join(f"{vals[mm]:>10.1f}" for mm in args.methods)
+                if bi:
+                    line += f"   {bi:>7}  " + "  ".join(
+                        f"{vals[mm] / vals[bi]:>7.2f}" for mm in args.methods if mm not in INTERP)
+                print(line + f"   (n={n})")
+            be = {mm: float(np.nanmean(sum((bone[(g, pat, gf, mm)] for gf in rows), [])))
+                  for mm in args.methods}
+            print("bone-length err mm (mean over gaps): " +
+                  ", ".join(f"{mm}={v:.2f}" for mm, v in be.items()))
+    print("\nseconds per gap: " + ", ".join(f"{mm}={secs[mm] / max(1, len(cases)):.5f}"
+                                             for mm in args.methods))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,127 @@
+"""Repair a recording: detect problems, mask them, fill the gaps, restore bone lengths, smooth, write.
+
+Every body in the file is repaired. Observed samples that were not flagged are never changed.
+Gaps longer than --max-gap-s stay missing and are listed in the report. The output format follows
+the suffix of OUT (see 'skelfix convert --help'); OUT may not be the input file.
+
+Examples:
+  skelfix repair squat.csv.gz -o squat_fixed.json --report squat_report.json
+  skelfix repair take.json -o take.bvh --method dsra --max-gap-s 0.5 --smooth one_euro
+  skelfix repair take.json -o fixed.json --reasons all --param weight_static=1.0
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+HELP = "detect, mask and fill lost joints, restore bone lengths, smooth; write the result"
+
+#: above this many frames in total the CLI shows a progress bar (when stderr is a terminal)
+PROGRESS_MIN_FRAMES = 5000
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", metavar="IN", help="recording to repair (not modified)")
+    p.add_argument("-o", "--output", metavar="OUT", required=True,
+                   help="where to write the repaired recording (format from the suffix)")
+    p.add_argument("--method", default="dsra",
+                   help="fill method (default dsra; see 'skelfix bench --help' for the list)")
+    p.add_argument("--max-gap-s", type=float, default=1.0, metavar="S",
+                   help="longest gap to fill, seconds (default 1.0); 0 = no limit")
+    p.add_argument("--report", metavar="R.json", default=None,
+                   help="write a JSON report of what was flagged, filled and left alone")
+    p.add_argument("--smooth", metavar="NAME", default=None,
+                   help="smooth the filled samples with this method (e.g. mean, holt, one_euro)")
+    p.add_argument("--smooth-all", action="store_true",
+                   help="let --smooth change observed samples too (default: filled samples only)")
+    p.add_argument("--reasons", default=None,
+                   help="problems to mask: 'all' or a comma list (default missing,low_confidence)")
+    p.add_argument("--no-constrain", action="store_true",
+                   help="do not restore calibrated bone lengths in filled frames")
+    p.add_argument("--restore-unfilled", action="store_true",
+                   help="put the tracker's value back where a flagged sample could not be filled")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="a fill-method parameter (repeatable), e.g. --param weight_static=1.0")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+
+
+def _params(items: list[str]) -> dict[str, Any]:
+    from .._errors import ParameterError
+
+    out: dict[str, Any] = {}
+    for it in items:
+        if "=" not in it:
+            raise ParameterError(f"--param {it!r} must look like NAME=VALUE, e.g. weight_static=1.0")
+        k, v = it.split("=", 1)
+        try:
+            out[k.strip()] = ast.literal_eval(v)
+        except (ValueError, SyntaxError):
+            out[k.strip()] = v
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import io as sio
+    from .._errors import ParameterError
+    from ..pipeline import repair
+
+    inp, outp = Path(args.input), Path(args.output)
+    if args.max_gap_s is not None and args.max_gap_s < 0:
+        raise ParameterError(f"--max-gap-s must be >= 0 (0 = no limit); got {args.max_gap_s}")
+    max_gap = None if not args.max_gap_s else float(args.max_gap_s)
+    params = _params(args.param)
+    if args.report and Path(args.report).resolve() == inp.resolve():
+        raise ParameterError(f"{args.report}: the report would overwrite the input; choose another "
+                             "--report path")
+    got = sio.read(inp)
+    bodies = got if isinstance(got, list) else [got]
+    total = sum(m.n_frames for m in bodies)
+    progress = None
+    if total >= PROGRESS_MIN_FRAMES and sys.stderr.isatty() and not args.quiet:
+        try:
+            from rich.progress import Progress
+
+            progress = Progress(transient=True)
+        except ImportError:
+            progress = None
+    repaired, reports = [], []
+    task = None
+    if progress is not None:
+        progress.start()
+        task = progress.add_task(f"repairing {inp.name}", total=len(bodies))
+    try:
+        for m in bodies:
+            r, rep = repair(m, method=args.method, max_gap_s=max_gap, smooth=args.smooth,
+                            reasons=args.reasons, constrain=not args.no_constrain,
+                            smooth_only_filled=not args.smooth_all,
+                            restore_unfilled=args.restore_unfilled, method_params=params)
+            repaired.append(r)
+            reports.append(rep)
+            if progress is not None and task is not None:
+                progress.advance(task)
+    finally:
+        if progress is not None:
+            progress.stop()
+    sio.write(repaired if len(repaired) > 1 else repaired[0], outp)
+    if args.report:
+        from ..io._atomic import atomic_write
+
+        doc = {"input": str(inp), "output": str(outp), "bodies": [rep.to_dict() for rep in reports]}
+        text = json.dumps(doc, indent=1, allow_nan=False)
+        _write_text(atomic_write, Path(args.report), text)
+    if not args.quiet:
+        for rep in reports:
+            body = "" if len(reports) == 1 else f"body {rep.body_id}: "
+            print(f"{body}{rep.summary()}")
+        print(f"wrote {outp}" + (f" and {args.report}" if args.report else ""))
+    return 0
+
+
+def _write_text(atomic_write: Any, path: Path, text: str) -> None:
+    with atomic_write(path, "w") as f:
+        f.write(text)

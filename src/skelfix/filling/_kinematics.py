@@ -1,0 +1,416 @@
+"""Skeleton-aware machinery shared by the ``static``, ``dynamic`` and ``dsra`` fill methods.
+
+The bone-based methods never interpolate world coordinates. For a joint ``j`` with parent ``p``
+they work on the *bone direction* ``(x_j - x_p) / |x_j - x_p|`` expressed in a body-attached frame,
+so the body's own rotation and translation do not bend the interpolation, and they put the joint
+back at the calibrated bone length from the parent's (observed or already rebuilt) position. Joints
+are processed root outward (:attr:`Skeleton.order`), so a lost parent is rebuilt before its children.
+
+Frames
+------
+``"torso"``
+    The torso frame of every frame: *up* from the root to the chest (the first joint up the spine
+    where the arms branch off), *lateral* from the right to the left hip and shoulder, *forward*
+    their cross product. Where a torso joint is missing, the two axes are interpolated in time
+    from the frames where they are known; a skeleton without left/right pairs uses the world frame.
+``"world"``
+    The recording's own axes (only the translation of the parent is removed).
+``"parent"``
+    The parent bone's frame: first axis along the parent bone (grandparent -> parent; the torso's
+    up axis for children of the root), second from the torso axis least parallel to it. The
+    reference axis is chosen once per gap from its edge frames, so the frame never switches inside
+    a gap.
+
+Directions on the sphere use :class:`scipy.spatial.transform.Rotation` rotation vectors (the log
+and exp maps at the gap's edge direction), not hand-written quaternion code.
+
+The root (and any joint whose parent is unknown somewhere in its gap) has no bone to rotate; it is
+filled per coordinate with a cubic spline through the observed context on both sides (documented
+fallback).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation
+
+from ..flags import runs
+from ..skeleton import Skeleton
+
+__all__ = [
+    "Frame",
+    "BoneGap",
+    "torso_axes",
+    "log_map",
+    "exp_map",
+    "bone_fill",
+    "spline_fill_gap",
+    "median_lengths",
+]
+
+Frame = Literal["torso", "parent", "world"]
+Length = Literal["calibrated", "edges"]
+_EPS = 1e-9
+
+
+def _normalize(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / n
+
+
+def _interp_nan(v: NDArray[np.float64], time: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Fill NaN rows of ``(n, 3)`` ``v`` by linear interpolation in time (nearest at the ends)."""
+    ok = np.isfinite(v).all(axis=1)
+    if ok.all() or not ok.any():
+        return v
+    out = v.copy()
+    for c in range(3):
+        out[~ok, c] = np.interp(time[~ok], time[ok], v[ok, c])
+    return out
+
+
+def _spine_top(skeleton: Skeleton, root: int) -> int | None:
+    """The joint up the spine from ``root`` where the arms branch off (>= 3 children)."""
+    kids = skeleton.children
+    cand = [c for c in kids[root] if kids[c]]
+    if not cand:
+        return None
+    j = max(cand, key=lambda c: len(skeleton.descendants(c)))
+    for _ in range(skeleton.n_joints):
+        if len(kids[j]) >= 3 or not kids[j]:
+            return j
+        j = max(kids[j], key=lambda c: len(skeleton.descendants(c)))
+    return j
+
+
+def _pair_among(skeleton: Skeleton, joints: tuple[int, ...]) -> tuple[int, int] | None:
+    s = set(joints)
+    for a, b in skeleton.symmetric_pairs:
+        if a in s and b in s:
+            return (a, b)
+    return None
+
+
+def torso_axes(positions: NDArray[np.float64], time: NDArray[np.float64], skeleton: Skeleton, /
+               ) -> NDArray[np.float64]:
+    """``(n_frames, 3, 3)`` rotation matrices of the torso frame (columns: lateral, up, forward).
+
+    World vector ``w`` has torso coordinates ``R.T @ w``. Missing torso joints are bridged by
+    interpolating the axes in time; a skeleton without a spine or left/right pairs gets identity.
+    """
+    n = positions.shape[0]
+    eye = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+    roots = [i for i, p in enumerate(skeleton.parents) if p == -1]
+    if not roots or n == 0:
+        return eye
+    root = roots[0]
+    top = _spine_top(skeleton, root)
+    if top is None:
+        return eye
+    up = positions[:, top] - positions[:, root]
+    lats = []
+    for base in (root, top):
+        pair = _pair_among(skeleton, skeleton.children[base])
+        if pair is not None:
+            lats.append(_normalize(positions[:, pair[0]] - positions[:, pair[1]]))
+    if not lats:
+        return eye
+    lat = lats[0]
+    if len(lats) > 1:  # mean of the available pairs (np.nanmean warns on all-NaN rows)
+        stack = np.stack(lats)
+        okk = np.isfinite(stack).all(axis=2)
+        cnt = okk.sum(axis=0)
+        summed = np.where(okk[..., None], stack, 0.0).sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lat = summed / cnt[:, None]
+        lat[cnt == 0] = np.nan
+    up = _interp_nan(up, time)
+    lat = _interp_nan(lat, time)
+    if not (np.isfinite(up).all() and np.isfinite(lat).all()):
+        return eye
+    y = _normalize(up)
+    x = lat - (lat * y).sum(axis=1, keepdims=True) * y
+    xn = np.linalg.norm(x, axis=1)
+    bad = (xn < 1e-6) | (np.linalg.norm(up, axis=1) < 1e-9)
+    x = _normalize(x)
+    z = np.cross(x, y)
+    R = np.stack([x, y, z], axis=2)
+    R[bad] = np.eye(3)
+    return R
+
+
+def log_map(d0: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation vectors turning unit ``d0`` (3,) onto each unit row of ``d`` (m, 3), minimal angle."""
+    cr = np.cross(d0, d)
+    s = np.linalg.norm(cr, axis=1)
+    c = d @ d0
+    ang = np.arctan2(s, c)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        axis = cr / s[:, None]
+    axis[s < 1e-12] = 0.0
+    return axis * ang[:, None]
+
+
+def exp_map(d0: NDArray[np.float64], rotvec: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``d0`` (3,) turned by each rotation vector (m, 3)."""
+    return Rotation.from_rotvec(rotvec).apply(d0)
+
+
+@dataclass
+class BoneGap:
+    """One gap of one bone, in the local frame, over a window of context frames around it.
+
+    ``tau`` is time relative to the last frame before the gap; ``known`` marks window frames with a
+    usable local direction ``dirs`` (unit); ``gap`` marks the frames to estimate.
+    """
+
+    tau: NDArray[np.float64]
+    dirs: NDArray[np.float64]
+    known: NDArray[np.bool_]
+    gap: NDArray[np.bool_]
+    i0: int  # window index of the last known frame before the gap
+    i1: int  # window index of the first known frame after it
+    #: local directions towards the joint's per-coordinate cubic-spline position (gap frames),
+    #: when the caller asked for them (``with_spline=True``)
+    spline: NDArray[np.float64] | None = None
+
+
+Estimator = Callable[[BoneGap], NDArray[np.float64]]
+
+
+def median_lengths(positions: NDArray[np.float64], skeleton: Skeleton, /) -> NDArray[np.float64]:
+    """Median length of the bone ending at each joint over frames where both ends are present."""
+    from ..calibrate import bone_length_series
+
+    series = bone_length_series(positions, skeleton.parents)
+    out = np.full(skeleton.n_joints, np.nan)
+    have = np.isfinite(series).any(axis=0)
+    if have.any():
+        out[have] = np.nanmedian(series[:, have], axis=0)
+    return out
+
+
+def spline_fill_gap(est: NDArray[np.float64], time: NDArray[np.float64], j: int, s: int, e: int,
+                    context: int, *, out: NDArray[np.float64] | None = None) -> None:
+    """Per-coordinate cubic spline through up to ``context`` known frames on each side.
+
+    Writes ``est[s:e, j]`` in place, or ``out`` (``(e - s, 3)``) when given.
+    """
+    dst = est[s:e, j] if out is None else out
+    n = est.shape[0]
+    a = max(0, s - context)
+    b = min(n, e + context)
+    idx = np.arange(a, b)
+    ok = np.isfinite(est[a:b, j, 0])
+    ok[s - a:e - a] = False
+    ki = idx[ok]
+    if ki.size < 2:
+        return
+    if ki.size < 4:
+        for c in range(3):
+            dst[:, c] = np.interp(time[s:e], time[ki], est[ki, j, c])
+        return
+    dst[:] = CubicSpline(time[ki], est[ki, j], axis=0)(time[s:e])
+
+
+def _frames_for(est: NDArray[np.float64], torso: NDArray[np.float64], skeleton: Skeleton, j: int,
+                a: int, b: int, i0: int, i1: int, frame: Frame) -> NDArray[np.float64]:
+    """``(b - a, 3, 3)`` local frames of joint ``j``'s bone over window ``a:b``."""
+    if frame == "world":
+        return np.broadcast_to(np.eye(3), (b - a, 3, 3))
+    R = torso[a:b]
+    if frame == "torso":
+        return R
+    p = skeleton.parents[j]
+    g = skeleton.parents[p]
+    if g < 0:
+        e1 = R[:, :, 1]
+    else:
+        e1 = _normalize(est[a:b, p] - est[a:b, g])
+    # the torso axis least parallel to the parent bone at the gap's edges (fixed for the gap)
+    edge = np.abs(np.einsum("nk,nkc->nc", e1[[i0, i1]], R[[i0, i1]])).sum(axis=0)
+    edge = np.where(np.isfinite(edge), edge, 0.0)
+    ref = R[:, :, int(np.argmin(edge))]
+    e2 = ref - (ref * e1).sum(axis=1, keepdims=True) * e1
+    e2 = _normalize(e2)
+    e3 = np.cross(e1, e2)
+    F = np.stack([e1, e2, e3], axis=2)
+    bad = ~np.isfinite(F).all(axis=(1, 2))
+    F[bad] = R[bad]
+    return F
+
+
+def bone_fill(
+    positions: NDArray[np.float64],
+    time: NDArray[np.float64],
+    /,
+    *,
+    fillable: NDArray[np.bool_],
+    skeleton: Skeleton,
+    estimator: Estimator,
+    context: int | Callable[[int], int],
+    frame: Frame = "torso",
+    lengths: NDArray[np.float64] | None = None,
+    with_spline: bool = False,
+    length: Length = "calibrated",
+) -> NDArray[np.float64]:
+    """Fill every fillable gap bone by bone, root outward, with ``estimator`` in the local frame.
+
+    Parameters
+    ----------
+    positions
+        ``(n_frames, n_joints, 3)``, NaN where missing; written into and returned.
+    time, fillable, skeleton
+        As in :meth:`FillMethod.fill_array`.
+    estimator
+        Called with a :class:`BoneGap`; returns ``(gap.sum(), 3)`` directions (any length; they are
+        normalised) for the gap frames, in the local frame.
+    context
+        Window frames taken on each side of a gap (an int, or a function of the gap length).
+    frame
+        ``"torso"`` or ``"parent"`` (see the module notes).
+    lengths
+        Bone lengths per joint (m); the median over present frames when None.
+    length
+        ``"calibrated"``: every rebuilt bone has the calibrated length ``lengths[j]`` (the paper);
+        ``"edges"``: the bone's length changes linearly in time from its measured length at the
+        last frame before the gap to the first frame after it (a tracker's bone lengths drift by
+        centimetres; this keeps the fill consistent with the observed edges). Use
+        :func:`skelfix.constrain.bone_lengths` afterwards to restore calibrated lengths.
+    with_spline
+        Also hand the estimator :attr:`BoneGap.spline`, the local directions from the rebuilt
+        parent towards the joint's own per-coordinate cubic-spline fill.
+
+    Notes
+    -----
+    The root, and a joint whose parent is unknown at some frame of its gap, fall back to a
+    per-coordinate cubic spline (:func:`spline_fill_gap`). A gap whose edge directions cannot be
+    formed (zero-length bone) also falls back.
+    """
+    est = positions
+    n = est.shape[0]
+    if lengths is None:
+        lengths = median_lengths(est, skeleton)
+    torso = torso_axes(est, time, skeleton)
+    parents = skeleton.parents
+    for j in skeleton.order:
+        col = fillable[:, j]
+        if not col.any():
+            continue
+        p = parents[j]
+        for s, e in runs(col):
+            m = e - s
+            C = context(m) if callable(context) else int(context)
+            C = max(C, 1)
+            if p < 0 or not np.isfinite(est[s - 1:e + 1, p, 0]).all() or not np.isfinite(lengths[j]):
+                spline_fill_gap(est, time, j, s, e, max(C, 4))
+                continue
+            a = max(0, s - C)
+            b = min(n, e + C)
+            i0, i1 = s - 1 - a, e - a
+            F = _frames_for(est, torso, skeleton, j, a, b, i0, i1, frame)
+            bw = est[a:b, j] - est[a:b, p]
+            loc = np.einsum("nkc,nk->nc", F, bw)  # F^T @ b
+            dirs = _normalize(loc)
+            known = np.isfinite(dirs).all(axis=1) & (np.linalg.norm(loc, axis=1) > _EPS)
+            gap = np.zeros(b - a, dtype=bool)
+            gap[s - a:e - a] = True
+            known &= ~gap
+            if not (known[i0] and known[i1]):
+                spline_fill_gap(est, time, j, s, e, max(C, 4))
+                continue
+            Fg = F[s - a:e - a]
+            spl = None
+            if with_spline:
+                sw = np.empty((m, 3))
+                spline_fill_gap(est, time, j, s, e, max(C, 4), out=sw)
+                spl = _normalize(np.einsum("nkc,nk->nc", Fg, sw - est[s:e, p]))
+                if not np.isfinite(spl).all():
+                    spl = None
+            bg = BoneGap(tau=time[a:b] - time[s - 1], dirs=np.where(known[:, None], dirs, np.nan),
+                         known=known, gap=gap, i0=i0, i1=i1, spline=spl)
+            d = _normalize(np.asarray(estimator(bg), dtype=np.float64))
+            if not np.isfinite(d).all():
+                spline_fill_gap(est, time, j, s, e, max(C, 4))
+                continue
+            if length == "edges":
+                l0 = float(np.linalg.norm(bw[i0]))
+                l1 = float(np.linalg.norm(bw[i1]))
+                wl = (bg.tau[gap] / bg.tau[i1])[:, None]
+                blen = (1.0 - wl) * l0 + wl * l1
+            else:
+                blen = lengths[j]
+            world = np.einsum("nkc,nc->nk", Fg, d) * blen
+            est[s:e, j] = est[s:e, p] + world
+    return est
+
+
+# -- estimators shared by the methods ------------------------------------------------------------
+
+def smoothstep(w: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``3w^2 - 2w^3``: 0 and 1 at the ends with zero slope (a velocity-preserving blend)."""
+    return w * w * (3.0 - 2.0 * w)
+
+
+def static_dirs(bg: BoneGap) -> NDArray[np.float64]:
+    """Paper Steps 3-4: the edge directions interpolated on the sphere at constant angular speed."""
+    d0, d1 = bg.dirs[bg.i0], bg.dirs[bg.i1]
+    t = bg.tau[bg.gap]
+    T = bg.tau[bg.i1]
+    w = (t / T)[:, None]
+    r = log_map(d0, d1[None, :])[0]
+    # slerp from the start, and from the end backwards: the two sides' estimates, averaged
+    fwd = exp_map(d0, w * r)
+    back = exp_map(d1, (1.0 - w) * log_map(d1, d0[None, :]))
+    return _normalize(fwd + back)
+
+
+def _edge_run(bg: BoneGap, side: int, n_fit: int) -> NDArray[np.int64]:
+    """Window indices of up to ``n_fit`` consecutive known frames next to the gap, edge first."""
+    if side < 0:
+        idx = np.arange(bg.i0, -1, -1)
+    else:
+        idx = np.arange(bg.i1, bg.tau.size)
+    k = bg.known[idx]
+    stop = int(np.argmin(k)) if not k.all() else k.size
+    return idx[:max(1, min(stop, n_fit))]
+
+
+def kinematic_extrapolation(bg: BoneGap, side: int, n_fit: int, accel: bool) -> NDArray[np.float64]:
+    """Paper Steps 5-6: angular velocity (and acceleration) from ``n_fit`` edge frames, extrapolated.
+
+    The rotation vector away from the edge direction is fitted as ``w*t + a*t^2/2`` (least squares,
+    through zero at the edge) and continued across the gap.
+    """
+    idx = _edge_run(bg, side, n_fit)
+    e = idx[0]
+    d0 = bg.dirs[e]
+    tg = bg.tau[bg.gap] - bg.tau[e]
+    if idx.size < 2:
+        return np.broadcast_to(d0, (tg.size, 3)).copy()
+    tk = bg.tau[idx[1:]] - bg.tau[e]
+    vk = log_map(d0, bg.dirs[idx[1:]])
+    use_acc = accel and idx.size >= 3
+    A = np.stack([tk, 0.5 * tk**2], axis=1) if use_acc else tk[:, None]
+    coef, *_ = np.linalg.lstsq(A, vk, rcond=None)
+    G = np.stack([tg, 0.5 * tg**2], axis=1) if use_acc else tg[:, None]
+    return exp_map(d0, G @ coef)
+
+
+def local_spline_dirs(bg: BoneGap) -> NDArray[np.float64]:
+    """A cubic spline through the known local directions of the context on both sides.
+
+    The velocity-matched (Hermite-like) angular interpolation: unlike the static slerp it keeps the
+    bone's angular velocity and acceleration at both edges.
+    """
+    k = bg.known
+    if int(k.sum()) < 4:
+        return static_dirs(bg)
+    return CubicSpline(bg.tau[k], bg.dirs[k], axis=0)(bg.tau[bg.gap])

@@ -1,0 +1,284 @@
+"""The whole repair: detect -> mask -> fill -> constrain -> smooth, with a report of what changed.
+
+:func:`repair` is what ``skelfix repair`` runs on every body of a file. It never changes an observed
+sample that was not flagged: the fill writes only masked (NaN) samples, the bone-length projection
+moves only filled samples, and smoothing (when asked for) touches only filled samples unless told
+otherwise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._errors import ParameterError, check_param
+from .flags import REASONS, Flags, runs
+from .motion import Motion, thaw
+
+__all__ = ["repair", "Report", "DEFAULT_REASONS"]
+
+#: what :func:`repair` masks by default: samples with no position and samples the tracker itself
+#: marks as guessed (Azure LOW/NONE, Kinect Inferred/NotTracked). The geometric detectors
+#: (``bone_length``, ``joint_limit``, ``collision``, ``jump``, ``left_right_swap``) are opt-in
+#: (``reasons="all"`` or a list).
+DEFAULT_REASONS: tuple[str, ...] = ("missing", "low_confidence")
+
+
+def _span(joint: str, a: int, b: int, time: NDArray[np.float64], **extra: Any) -> dict[str, Any]:
+    return {"joint": joint, "start": int(a), "stop": int(b), "n_frames": int(b - a),
+            "start_s": float(time[a]), "stop_s": float(time[b - 1]), **extra}
+
+
+@dataclass(frozen=True)
+class Report:
+    """What :func:`repair` found and did to one body.
+
+    Attributes
+    ----------
+    source, body_id
+        Where the motion came from (``meta``).
+    method, max_gap_s, reasons, constrain, smooth
+        The settings used.
+    n_frames, n_joints
+        Size of the motion.
+    flagged
+        Every flagged span: ``{"reason", "joint", "start", "stop", "n_frames", "start_s",
+        "stop_s"}`` (frames, ``stop`` exclusive; times of the first and last frame of the span).
+    filled
+        Every run of samples written: ``{"joint", "start", "stop", ..., "method"}``.
+    left_missing
+        Every run of masked or missing samples left without a value, with ``"why"``:
+        ``"longer than max_gap_s"``, ``"at the start or end of the recording"`` or
+        ``"the method could not estimate it"``.
+    totals
+        Counts: ``flagged`` per reason, ``masked``, ``filled``, ``left_missing``,
+        ``unchanged_observed`` and ``samples``.
+    """
+
+    source: str | None
+    body_id: Any
+    method: str
+    max_gap_s: float | None
+    reasons: tuple[str, ...]
+    constrain: bool
+    smooth: str | None
+    n_frames: int
+    n_joints: int
+    flagged: tuple[Mapping[str, Any], ...] = ()
+    filled: tuple[Mapping[str, Any], ...] = ()
+    left_missing: tuple[Mapping[str, Any], ...] = ()
+    totals: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (plain lists, ints, floats, strings)."""
+        return {
+            "source": self.source,
+            "body_id": thaw(self.body_id),
+            "settings": {"method": self.method, "max_gap_s": self.max_gap_s,
+                         "reasons": list(self.reasons), "constrain": self.constrain,
+                         "smooth": self.smooth},
+            "n_frames": self.n_frames,
+            "n_joints": self.n_joints,
+            "totals": thaw(dict(self.totals)),
+            "flagged": [dict(s) for s in self.flagged],
+            "filled": [dict(s) for s in self.filled],
+            "left_missing": [dict(s) for s in self.left_missing],
+        }
+
+    def summary(self) -> str:
+        """One line for a terminal."""
+        t = self.totals
+        return (f"{t.get('masked', 0)} samples flagged, {t.get('filled', 0)} filled with "
+                f"{self.method}, {t.get('left_missing', 0)} left missing "
+                f"({len(self.left_missing)} spans)")
+
+
+def _reasons(reasons: str | Iterable[str] | None) -> tuple[str, ...]:
+    if reasons is None:
+        return DEFAULT_REASONS
+    if isinstance(reasons, str):
+        if reasons == "all":
+            return REASONS
+        reasons = [r.strip() for r in reasons.split(",") if r.strip()]
+    rs = tuple(reasons)
+    for r in rs:
+        check_param("repair", "reasons", r, r in REASONS, f"'all' or names from {REASONS}")
+    return rs
+
+
+def _detect(motion: Motion, reasons: tuple[str, ...], options: Mapping[str, Any]) -> Flags:
+    from . import detect
+
+    find = getattr(detect, "find_problems", None)
+    if find is not None:
+        return find(motion, reasons=list(reasons), **dict(options))
+    flags = Flags.empty(motion.n_frames, motion.joints)  # pragma: no cover - older detect
+    if "missing" in reasons:
+        flags = flags | detect.missing(motion)
+    if "low_confidence" in reasons:
+        flags = flags | detect.low_confidence(motion, **dict(options))
+    return flags
+
+
+def repair(
+    motion: Motion,
+    /,
+    *,
+    method: str = "dsra",
+    max_gap_s: float | None = 1.0,
+    smooth: str | None = None,
+    reasons: str | Iterable[str] | None = None,
+    constrain: bool = True,
+    smooth_only_filled: bool = True,
+    restore_unfilled: bool = False,
+    method_params: Mapping[str, Any] | None = None,
+    smooth_params: Mapping[str, Any] | None = None,
+    detect_options: Mapping[str, Any] | None = None,
+) -> tuple[Motion, Report]:
+    """Detect, mask, fill, constrain and (optionally) smooth one body; report what changed.
+
+    Parameters
+    ----------
+    motion
+        One body (not modified). For a multi-body file call this once per body.
+    method
+        A fill method from :func:`skelfix.filling.methods` (default the paper's ``dsra``).
+    max_gap_s
+        Longest gap (seconds) to fill; longer gaps stay missing and are listed in the report.
+        ``None`` fills every gap with observed data on both sides.
+    smooth
+        A smoothing method name (:func:`skelfix.smoothing.methods`) or None (no smoothing).
+    reasons
+        Which problems to mask: ``None`` = :data:`DEFAULT_REASONS`, ``"all"``, a comma-separated
+        string or a list of reason names (see :data:`skelfix.flags.REASONS`).
+    constrain
+        Restore calibrated bone lengths in the filled samples (:func:`skelfix.constrain.bone_lengths`).
+    smooth_only_filled
+        Smoothing changes only filled samples (default). False smooths observed samples too.
+    restore_unfilled
+        Put the tracker's original value back into flagged samples that could not be filled
+        (default False: they stay NaN, which every writer marks as missing).
+    method_params, smooth_params, detect_options
+        Passed to the fill method, the smoother and :func:`skelfix.detect.find_problems`.
+
+    Returns
+    -------
+    (Motion, Report)
+        The repaired motion (its ``filled`` mask marks every sample skelfix wrote; ``history``
+        lists each stage) and the report.
+
+    Notes
+    -----
+    Observed samples that were not flagged are bit-identical in the output unless
+    ``smooth_only_filled=False``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skelfix import Motion, skeletons
+    >>> sk = skeletons.get("kinect_v1")
+    >>> t = np.arange(60) / 30
+    >>> pos = np.tile(np.linspace(0, 1, 20)[None, :, None], (60, 1, 3)) + t[:, None, None]
+    >>> pos[20:25, 7] = np.nan
+    >>> fixed, report = repair(Motion(positions=pos, time=t, skeleton=sk), method="linear")
+    >>> report.totals["filled"], bool(np.isfinite(fixed.positions).all())
+    (5, True)
+    """
+    from . import detect as _detect_mod
+    from .filling import fill
+
+    if not isinstance(motion, Motion):
+        raise ParameterError(
+            f"repair takes one skelfix.Motion; got {type(motion).__name__}. For a file with "
+            "several bodies call repair on each (skelfix.read returns a list)."
+        )
+    check_param("repair", "constrain", constrain, isinstance(constrain, bool), "a bool")
+    check_param("repair", "restore_unfilled", restore_unfilled, isinstance(restore_unfilled, bool),
+                "a bool")
+    check_param("repair", "smooth_only_filled", smooth_only_filled,
+                isinstance(smooth_only_filled, bool), "a bool")
+    rs = _reasons(reasons)
+    flags = _detect(motion, rs, detect_options or {})
+    masked_motion = _detect_mod.mask(motion, flags, reasons=rs) if rs else motion
+    masked = np.isnan(masked_motion.positions[..., 0])
+    out = fill(masked_motion, method=method, max_gap_s=max_gap_s, **dict(method_params or {}))
+    wrote = np.asarray(out.filled) & ~np.asarray(motion.filled)
+    if constrain and wrote.any():
+        from .constrain import bone_lengths
+
+        out = bone_lengths(out)
+    smooth_name = None
+    if smooth is not None:
+        from .smoothing import smooth as _smooth
+
+        out = _smooth(out, method=smooth, only_filled=smooth_only_filled,
+                      **dict(smooth_params or {}))
+        smooth_name = out.history[-1]["params"]["method"]
+    left = masked & ~wrote
+    if restore_unfilled and left.any():
+        pos = np.where(left[..., None], motion.positions, out.positions)
+        out = out.replace(positions=pos, op="restore_unfilled", params={"n": int(left.sum())})
+        left = left & np.isnan(pos[..., 0])
+
+    # -- the report -------------------------------------------------------------------------
+    time = motion.time
+    joints = motion.joints
+    n = motion.n_frames
+    flagged = []
+    for s in flags.spans():
+        if s["reason"] in rs:
+            flagged.append({"reason": s["reason"],
+                            **_span(s["joint"], s["start"], s["stop"], time)})
+    filled_spans = []
+    left_spans = []
+    fill_params = next((h["params"] for h in reversed(out.history) if h["op"] == "fill"), {})
+    mname = str(fill_params.get("method", method))
+    dt = float(np.median(np.diff(time))) if n > 1 else 0.0
+    for j in range(motion.n_joints):
+        for a, b in runs(wrote[:, j]):
+            filled_spans.append(_span(joints[j], a, b, time, method=mname))
+        for a, b in runs(left[:, j]):
+            if a == 0 or b == n:
+                why = "at the start or end of the recording"
+            else:
+                dur = float(time[b] - time[a - 1]) - dt
+                if max_gap_s is not None and dur > max_gap_s + 1e-9:
+                    why = "longer than max_gap_s"
+                else:
+                    why = "the method could not estimate it"
+            extra: dict[str, Any] = {"why": why}
+            if 0 < a and b < n:
+                extra["duration_s"] = float(time[b] - time[a - 1]) - dt
+            left_spans.append(_span(joints[j], a, b, time, **extra))
+    filled_spans.sort(key=lambda s: (s["start"], s["joint"]))
+    left_spans.sort(key=lambda s: (s["start"], s["joint"]))
+    present_in = ~np.isnan(motion.positions[..., 0])
+    unchanged = present_in & ~masked
+    totals = {
+        "samples": int(masked.size),
+        "flagged": {r: int(flags[r].sum()) for r in rs},
+        "masked": int(masked.sum()),
+        "filled": int(wrote.sum()),
+        "left_missing": int(left.sum()),
+        "unchanged_observed": int(unchanged.sum()),
+    }
+    report = Report(
+        source=motion.meta.get("source"),
+        body_id=motion.meta.get("body_id"),
+        method=mname,
+        max_gap_s=max_gap_s,
+        reasons=rs,
+        constrain=constrain,
+        smooth=smooth_name,
+        n_frames=n,
+        n_joints=motion.n_joints,
+        flagged=tuple(flagged),
+        filled=tuple(filled_spans),
+        left_missing=tuple(left_spans),
+        totals=totals,
+    )
+    return out, report
