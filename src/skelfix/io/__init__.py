@@ -183,6 +183,18 @@ def read(path: str | os.PathLike[str], /, *, format: str = "auto", **options: An
         raise FileFormatError(p, "the file is empty", fix="check that the export finished")
     reader = _REGISTRY[name].reader
     assert reader is not None
+    if options:
+        import inspect
+
+        params = inspect.signature(reader).parameters
+        accepted = [k for k, v in params.items() if v.kind is inspect.Parameter.KEYWORD_ONLY]
+        unknown = sorted(set(options) - set(accepted))
+        if unknown and not any(v.kind is inspect.Parameter.VAR_KEYWORD for v in params.values()):
+            raise ParameterError(
+                f"The {name} reader does not take {', '.join(unknown)} (it takes "
+                f"{', '.join(accepted) or 'no options'}); e.g. fps= applies only to files without "
+                "time stamps."
+            )
     try:
         return reader(p, **options)
     except (FileFormatError, ParameterError, MissingDependencyError, OSError):

@@ -257,8 +257,20 @@ def _unique(labels: Sequence[str]) -> list[str]:
     return out
 
 
-def read_c3d(path: str | Path, /) -> Motion:
-    """Read the 3-D points of a C3D file as a marker Motion (metres, NaN where invalid)."""
+def read_c3d(path: str | Path, /, *, fps: float | None = None) -> Motion:
+    """Read the 3-D points of a C3D file as a marker Motion (metres, NaN where invalid).
+
+    Parameters
+    ----------
+    path
+        The file; never modified.
+    fps
+        Override the file's frame rate (for files whose header rate is known to be wrong).
+    """
+    if fps is not None and not (isinstance(fps, int | float) and fps > 0):
+        from .._errors import ParameterError
+
+        raise ParameterError(f"The 'fps' parameter of read must be a float > 0. Got {fps!r} instead.")
     p = Path(path)
     ez = _ezc3d()
     raw = p.read_bytes()
@@ -288,11 +300,15 @@ def read_c3d(path: str | Path, /) -> Motion:
     pos = xyz * scale
     bad = (res < 0) | (xyz == 0).all(axis=-1) | ~np.isfinite(xyz).all(axis=-1)
     pos[bad] = np.nan
+    file_rate = rate
+    if fps is not None:
+        rate = float(fps)
     if not rate > 0:
         raise FileFormatError(p, f"the frame rate is {rate}", where="POINT:RATE",
-                              fix="the file is damaged; re-export it with a frame rate")
+                              fix="pass fps=... (skelfix info/convert --fps) with the real rate")
     sk = Skeleton.generic("markers", _unique(labels))
-    meta = base_meta(p, format="c3d", device=None, units=units, fps=rate, c3d_reader=reader)
+    meta = base_meta(p, format="c3d", device=None, units=units, fps=rate, c3d_reader=reader,
+                     c3d_file_rate=file_rate)
     if note:
         meta["c3d_note"] = note
     return Motion(positions=pos, time=np.arange(pos.shape[0]) / rate, skeleton=sk, meta=meta)
