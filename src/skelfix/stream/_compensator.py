@@ -42,11 +42,14 @@ from ..skeleton import Skeleton
 
 __all__ = ["Compensator", "StreamFrame"]
 
-# how many emitted frames each body keeps for the dynamic model
-_OUT_KEEP = 3
+# the most emitted frames each body keeps for the dynamic model's fit
+_OUT_KEEP = 9
 # rows of the bone-length ring (the online calibration), and how often it is refreshed
 _BL_ROWS = 256
 _BL_EVERY = 4
+# the ramp from an extrapolation into the window fill eases in with weight w**2 (w linear in frames
+# left to the joint's return): measured on real Azure gaps, it is more accurate than a linear ramp
+_RAMP_POW = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,6 +178,11 @@ class Compensator:
     damping_s
         Time constant (s) with which the extrapolation's angular velocity and acceleration fade.
         None: undamped, the paper's ``θ0 + ωt + ½αt²``.
+    fit_frames
+        Emitted frames (newest included) the dynamic model's velocity and acceleration are fitted
+        over when an extrapolation starts (2..9).
+    acceleration
+        Fit the angular acceleration too (needs at least 5 frames); False: velocity only.
     blend_frames
         Observed frames after a return over which a left-over extrapolation offset is blended out.
         0 disables the blend (the output then jumps to the observed value).
@@ -216,7 +224,9 @@ class Compensator:
         max_gap_s: float | None = 1.0,
         history: int = 60,
         min_confidence: float | None = OBSERVED_MIN,
-        damping_s: float | None = 0.15,
+        damping_s: float | None = 0.1,
+        fit_frames: int = 8,
+        acceleration: bool = False,
         blend_frames: int = 3,
         leave_after_s: float = 0.5,
         bone_lengths: ArrayLike | None = None,
@@ -241,6 +251,9 @@ class Compensator:
                     or (isinstance(damping_s, (int, float)) and damping_s > 0), "a float > 0 or None")
         check_param(fn, "blend_frames", blend_frames, isinstance(blend_frames, (int, np.integer))
                     and not isinstance(blend_frames, bool) and blend_frames >= 0, "an int >= 0")
+        check_param(fn, "fit_frames", fit_frames, isinstance(fit_frames, (int, np.integer))
+                    and not isinstance(fit_frames, bool) and 2 <= fit_frames <= _OUT_KEEP,
+                    f"an int in 2..{_OUT_KEEP}")
         check_param(fn, "leave_after_s", leave_after_s,
                     isinstance(leave_after_s, (int, float)) and leave_after_s > 0, "a float > 0")
         self.skeleton = skeleton
@@ -251,6 +264,8 @@ class Compensator:
         self.min_confidence = None if min_confidence is None else float(min_confidence)
         self.damping_s = None if damping_s is None else float(damping_s)
         self.blend_frames = int(blend_frames)
+        self.fit_frames = int(fit_frames)
+        self.acceleration = bool(acceleration)
         self.leave_after_s = float(leave_after_s)
         nj = skeleton.n_joints
         if bone_lengths is not None:
@@ -497,7 +512,7 @@ class Compensator:
                 if s.ramp_first[j] < 0:
                     s.ramp_first[j] = e
                 r = e + int(ret_in[j])
-                w = (r - e) / (r - s.ramp_first[j] + 1.0)
+                w = ((r - e) / (r - s.ramp_first[j] + 1.0)) ** _RAMP_POW
                 pos[j] = f + w * (ex - f)
             else:
                 pos[j] = ex
@@ -509,9 +524,16 @@ class Compensator:
         return StreamFrame(body, e, t, pos, filled, extrap, conf)
 
     def _start_extrapolation(self, s: _Body, j: int, t: float) -> bool:
-        """Capture the dynamic model of joint ``j`` from the last emitted frames; False if impossible."""
-        hist = s.out_pos[:, j]
-        times = s.out_time
+        """Capture the dynamic model of joint ``j`` from the last emitted frames; False if impossible.
+
+        The bone's direction relative to its parent over the last ``fit_frames`` emitted frames is
+        expressed as rotation vectors from the newest direction, and ``r(τ) = ωτ + ½ατ²`` is fitted
+        by least squares through the newest frame (τ ≤ 0): the paper's angular velocity and
+        acceleration, estimated over several frames so tracker jitter does not dominate.
+        """
+        nf = self.fit_frames
+        hist = s.out_pos[-nf:, j]
+        times = s.out_time[-nf:]
         okj = np.isfinite(hist[:, 0]) & np.isfinite(times)
         if not okj[-1]:
             return False        # not known in the previous frame: nothing to continue from
@@ -520,38 +542,39 @@ class Compensator:
         s.ex_vel[j] = 0.0
         s.ex_acc[j] = 0.0
         if p >= 0 and np.isfinite(s.out_pos[-1, p, 0]):
-            par = s.out_pos[:, p]
-            ok = okj & np.isfinite(par[:, 0])
+            par = s.out_pos[-nf:, p]
             d = hist - par
-            n = np.linalg.norm(d, axis=1)
-            ok &= n > 1e-9
-            u = np.where(ok[:, None], d / np.where(n > 1e-9, n, 1.0)[:, None], np.nan)
+            n = np.sqrt(np.einsum("ij,ij->i", d, d))
+            ok = okj & np.isfinite(par[:, 0]) & (n > 1e-9)
+            if not ok[-1]:
+                return False
+            u = d / np.where(ok, n, 1.0)[:, None]
             s.ex_mode[j] = 1
             s.ex_base[j] = u[-1]
             bl = s.bone_lengths()[j]
             s.ex_len[j] = bl if np.isfinite(bl) else n[-1]
-            if ok[-2]:
-                dt1 = times[-1] - times[-2]
-                w1 = _rotvec_between(u[-2], u[-1]) / dt1
-                s.ex_vel[j] = w1
-                if ok[-3]:
-                    dt0 = times[-2] - times[-3]
-                    w0 = _rotvec_between(u[-3], u[-2]) / dt0
-                    s.ex_acc[j] = (w1 - w0) / (0.5 * (dt0 + dt1))
+            rows = np.flatnonzero(ok[:-1])
+            if rows.size:
+                y = np.stack([_rotvec_between(u[-1], u[r]) for r in rows])
+                self._fit(s, j, times[rows] - times[-1], y)
         else:
             s.ex_mode[j] = 2
             s.ex_base[j] = hist[-1]
-            if okj[-2]:
-                dt1 = times[-1] - times[-2]
-                v1 = (hist[-1] - hist[-2]) / dt1
-                s.ex_vel[j] = v1
-                if okj[-3]:
-                    dt0 = times[-2] - times[-3]
-                    v0 = (hist[-2] - hist[-3]) / dt0
-                    s.ex_acc[j] = (v1 - v0) / (0.5 * (dt0 + dt1))
+            rows = np.flatnonzero(okj[:-1])
+            if rows.size:
+                self._fit(s, j, times[rows] - times[-1], hist[rows] - hist[-1])
         s.ex_active[j] = True
         s.ramp_first[j] = -1
         return True
+
+    def _fit(self, s: _Body, j: int, tau: NDArray[np.float64], y: NDArray[np.float64]) -> None:
+        """Least-squares ``y ≈ v·τ + ½a·τ²`` (a only with enough frames and ``acceleration``)."""
+        if self.acceleration and tau.size >= 4:
+            a = np.stack([tau, 0.5 * tau * tau], axis=1)
+            coef = np.linalg.lstsq(a, y, rcond=None)[0]
+            s.ex_vel[j], s.ex_acc[j] = coef[0], coef[1]
+        else:
+            s.ex_vel[j] = (tau @ y) / float(tau @ tau)
 
     def _extrapolate(self, s: _Body, j: int, t: float, pos: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """Position of joint ``j`` at time ``t`` from its dynamic model (``pos``: this frame so far)."""
