@@ -10,6 +10,7 @@ one run.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import time as _time
@@ -118,6 +119,7 @@ def run_benchmark(
     context_s: float | None = None,
     sequences_per_group: int | None = None,
     groups: Seq[str] | None = None,
+    blas_threads: int | None = 1,
     progress: Progress | None = None,
 ) -> BenchmarkResult:
     """Run the evaluation protocol of ``BENCHMARK.md``.
@@ -155,6 +157,10 @@ def run_benchmark(
         Use only the first N sequences of each group (default all; ``quick``: 1).
     groups
         Use only these groups.
+    blas_threads
+        Threads the BLAS library may use during the run (through ``threadpoolctl`` when it is
+        installed; None leaves it alone). Each fill is a small problem, and a multi-threaded BLAS
+        on small matrices is slower and makes timings noisy on a shared machine.
     progress
         Called as ``progress(done, total)`` after each fill (the CLI draws a bar with it).
 
@@ -237,7 +243,46 @@ def run_benchmark(
     stream_run = import_module("skelfix.stream").run_causal if "causal" in modes else None
     lengths = {s.id: bone_lengths(s.truth) for s in seqs}
 
-    scores: dict[tuple[str, str, str, int, str], list[GapScore]] = {}
+    with contextlib.ExitStack() as stack:
+        if blas_threads is not None:
+            try:
+                from threadpoolctl import threadpool_limits
+            except ImportError:
+                pass
+            else:
+                stack.enter_context(threadpool_limits(limits=blas_threads))
+        scores, errors = _loop(cases, by_id, meths, modes, context_s, detectors, stream_run, lengths,
+                               progress)
+    records = _records(scores, errors, cases, by_id)
+    meta = {
+        "skelfix_version": __version__,
+        "seed": seed,
+        "settings": {"methods": [m.name for m in meths],
+                     "method_params": {m.name: m.get_params() for m in meths},
+                     "gap_frames": list(gap_frames), "patterns": list(patterns),
+                     "modes": list(modes), "reps": reps, "context_s": context_s, "quick": quick,
+                     "masks": str(masks) if masks is not None else None,
+                     "blas_threads": blas_threads},
+        "modes_skipped": skipped_modes,
+        "data": [{"sequence": s.id, "group": s.group, "frames": s.truth.n_frames,
+                  "fps": round(s.fps, 3), "file": Path(s.source).name} for s in seqs],
+        "skipped_files": skipped_files,
+        "n_cases": len(cases),
+        "machine": machine_info(),
+        "wall_s": _time.perf_counter() - t_start,
+        "detectors": {k: v is not None for k, v in detectors.items()},
+    }
+    return BenchmarkResult(records, meta, cases)
+
+
+_Key = tuple[str, str, str, int, str]
+
+
+def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMethod],
+          modes: Seq[str], context_s: float, detectors: Mapping[str, Any], stream_run: Any,
+          lengths: Mapping[str, Any], progress: Progress | None,
+          ) -> tuple[dict[_Key, list[GapScore]], dict[_Key, str]]:
+    scores: dict[_Key, list[GapScore]] = {}
     errors: dict[tuple[str, str, str, int, str], str] = {}
     total = len(cases) * len(meths) * len(modes)
     done = 0
@@ -292,39 +337,25 @@ def run_benchmark(
                 if progress is not None:
                     progress(done, total)
 
+    return scores, errors
+
+
+def _records(scores: Mapping[_Key, list[GapScore]], errors: Mapping[_Key, str],
+             cases: Seq[GapCase], by_id: Mapping[str, Sequence]) -> list[dict[str, Any]]:
+    n_seq: dict[tuple[str, str, int], set[str]] = {}
+    for cc in cases:
+        n_seq.setdefault((by_id[cc.sequence].group, cc.pattern, cc.gap_frames), set()).add(cc.sequence)
     records = []
     for key in sorted(set(scores) | set(errors), key=lambda k: (k[1], k[4], PATTERNS.index(k[2]),
                                                                 k[3], k[0])):
         meth_name, group, pattern, g, md = key
         rec: dict[str, Any] = {"method": meth_name, "group": group, "pattern": pattern,
                                "gap_frames": g, "gap_s": g / 30.0, "mode": md}
-        if key in scores:
-            rec.update(aggregate(scores[key]))
-        else:
-            rec.update(aggregate([]))
-        rec["n_sequences"] = len({cc.sequence for cc in cases if (by_id[cc.sequence].group, cc.pattern,
-                                                                   cc.gap_frames) == (group, pattern, g)})
+        rec.update(aggregate(scores.get(key, [])))
+        rec["n_sequences"] = len(n_seq.get((group, pattern, g), ()))
         rec["error"] = errors.get(key)
         records.append(rec)
-
-    meta = {
-        "skelfix_version": __version__,
-        "seed": seed,
-        "settings": {"methods": [m.name for m in meths],
-                     "method_params": {m.name: m.get_params() for m in meths},
-                     "gap_frames": list(gap_frames), "patterns": list(patterns),
-                     "modes": list(modes), "reps": reps, "context_s": context_s, "quick": quick,
-                     "masks": str(masks) if masks is not None else None},
-        "modes_skipped": skipped_modes,
-        "data": [{"sequence": s.id, "group": s.group, "frames": s.truth.n_frames,
-                  "fps": round(s.fps, 3), "file": Path(s.source).name} for s in seqs],
-        "skipped_files": skipped_files,
-        "n_cases": len(cases),
-        "machine": machine_info(),
-        "wall_s": _time.perf_counter() - t_start,
-        "detectors": {k: v is not None for k, v in detectors.items()},
-    }
-    return BenchmarkResult(records, meta, cases)
+    return records
 
 
 def records_by(records: Seq[Mapping[str, Any]], /, **where: Any) -> list[Mapping[str, Any]]:

@@ -1,0 +1,163 @@
+"""``kalman``: a Kalman filter with Rauch-Tung-Striebel smoothing in a low-dimensional pose space.
+
+After Burke M., Lasenby J. (2016) "Estimation and tracking of partially observed human motion
+in low-dimensional space", *Pattern Recognition* 52 (and their earlier PCA-Kalman work on
+missing marker estimation): the pose is the mean pose plus a few principal components learned
+from the complete frames, the component scores follow a constant-velocity model, and each frame
+updates the state with whatever coordinates were observed (a frame with none is a pure prediction,
+as in filterpy's convention of skipping the update). The RTS smoother then runs backwards, so a
+gap is estimated from both sides. The filled samples are the reconstruction from the smoothed
+scores.
+
+One addition, on by default (``edge_correction``): the reconstruction error of the few
+components is a slowly varying offset per joint, so the estimate is shifted to meet the observed
+samples at both edges of each gap (the offset is interpolated linearly in time, as in pattern
+fill). With ``edge_correction=False`` the method is the plain published filter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._errors import check_param
+from ..skeleton import Skeleton
+from . import register
+from ._base import FillMethod, gaps
+
+__all__ = ["Kalman"]
+
+
+@register
+@dataclass(frozen=True, kw_only=True)
+class Kalman(FillMethod):
+    """Low-dimensional (PCA) constant-velocity Kalman filter + RTS smoother over all joints.
+
+    Parameters
+    ----------
+    variance_share
+        Share of the pose variance the components keep (number of components chosen by it).
+    max_components
+        Upper bound on the number of components.
+    edge_correction
+        Shift each filled gap to meet the observed samples at its edges (see module notes).
+    min_complete_frames
+        Fewest frames with every joint known needed to learn the pose space; with fewer, the
+        joints that are missing most often are left out of the model.
+
+    Notes
+    -----
+    Process noise is estimated from the second differences of the component scores over the
+    complete frames; observation noise from the variance the components leave unexplained.
+    """
+
+    name = "kalman"
+    summary = "PCA pose space, constant-velocity Kalman filter with RTS smoothing (Burke & Lasenby 2016)"
+    variance_share: float = 0.99
+    max_components: int = 12
+    edge_correction: bool = True
+    min_complete_frames: int = 20
+
+    def validate(self) -> None:
+        check_param("kalman", "variance_share", self.variance_share,
+                    isinstance(self.variance_share, (int, float)) and 0 < self.variance_share <= 1,
+                    "a float in (0, 1]")
+        check_param("kalman", "max_components", self.max_components,
+                    isinstance(self.max_components, int) and not isinstance(self.max_components, bool)
+                    and self.max_components >= 1, "an int >= 1")
+        check_param("kalman", "edge_correction", self.edge_correction,
+                    isinstance(self.edge_correction, bool), "True or False")
+        check_param("kalman", "min_complete_frames", self.min_complete_frames,
+                    isinstance(self.min_complete_frames, int) and self.min_complete_frames >= 3,
+                    "an int >= 3")
+
+    def fill_array(self, positions: NDArray[np.float64], time: NDArray[np.float64], /, *,
+                   fillable: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
+        n, nj = positions.shape[:2]
+        out = positions
+        known = ~np.isnan(positions[..., 0])
+        # joints in the model: drop the most often missing ones until enough complete frames remain
+        order = np.argsort(known.sum(axis=0))  # most missing first
+        use = np.ones(nj, dtype=bool)
+        for j in order:
+            if known[:, use].all(axis=1).sum() >= self.min_complete_frames:
+                break
+            if fillable[:, j].any() and known[:, j].sum() >= self.min_complete_frames:
+                # keep joints we must fill if they have enough data; drop another first
+                others = [k for k in order if use[k] and not fillable[:, k].any() and k != j]
+                if others:
+                    use[others[0]] = False
+                    continue
+            use[j] = False
+        cols = np.flatnonzero(use)
+        complete = known[:, cols].all(axis=1)
+        if complete.sum() < self.min_complete_frames or not fillable[:, cols].any():
+            return out
+        x = positions[:, cols].reshape(n, -1)
+        mu = x[complete].mean(axis=0)
+        xc = x[complete] - mu
+        _, s, vt = np.linalg.svd(xc, full_matrices=False)
+        var = s**2 / max(xc.shape[0] - 1, 1)
+        k = int(np.searchsorted(np.cumsum(var), self.variance_share * var.sum()) + 1)
+        k = max(1, min(k, self.max_components, vt.shape[0]))
+        W = vt[:k].T  # (d, k)
+        r = float(var[k:].sum() / max(W.shape[0], 1)) + 1e-8  # per-coordinate residual variance
+        dt = float(np.median(np.diff(time))) if n > 1 else 1.0
+        z = xc @ W
+        tc = np.flatnonzero(complete)
+        # process noise: white acceleration, variance from second differences of consecutive frames
+        consec = (np.diff(tc) == 1)
+        acc = []
+        for a0 in range(len(tc) - 2):
+            if consec[a0] and consec[a0 + 1]:
+                acc.append(z[a0 + 2] - 2 * z[a0 + 1] + z[a0])
+        q = (np.var(np.array(acc), axis=0) / dt**4) if len(acc) > 2 else var[:k] / dt**2
+        q = np.maximum(q, 1e-12)
+        d2 = 2 * k
+        F = np.eye(d2)
+        F[:k, k:] = dt * np.eye(k)
+        Q = np.zeros((d2, d2))
+        Q[:k, :k] = np.diag(q * dt**4 / 4)
+        Q[:k, k:] = Q[k:, :k] = np.diag(q * dt**3 / 2)
+        Q[k:, k:] = np.diag(q * dt**2)
+        H_full = np.zeros((W.shape[0], d2))
+        H_full[:, :k] = W
+        m = np.zeros(d2)
+        P = np.diag(np.concatenate([var[:k], var[:k] / dt**2]))
+        obs = np.isfinite(x)
+        ms, Ps, mp, Pp = np.zeros((n, d2)), np.zeros((n, d2, d2)), np.zeros((n, d2)), np.zeros((n, d2, d2))
+        for t in range(n):
+            if t > 0:
+                m, P = F @ m, F @ P @ F.T + Q
+            mp[t], Pp[t] = m, P
+            o = obs[t]
+            if o.any():
+                H = H_full[o]
+                y = x[t, o] - mu[o] - H @ m
+                S = H @ P @ H.T + r * np.eye(H.shape[0])
+                K = np.linalg.solve(S, H @ P).T
+                m = m + K @ y
+                P = P - K @ H @ P
+            ms[t], Ps[t] = m, P
+        for t in range(n - 2, -1, -1):
+            C = np.linalg.solve(Pp[t + 1].T, (Ps[t] @ F.T).T).T
+            ms[t] = ms[t] + C @ (ms[t + 1] - mp[t + 1])
+            Ps[t] = Ps[t] + C @ (Ps[t + 1] - Pp[t + 1]) @ C.T
+        rec = (mu + ms[:, :k] @ W.T).reshape(n, cols.size, 3)
+        est = np.full_like(positions, np.nan)
+        est[:, cols] = rec
+        src = np.array(positions, copy=True)
+        for g in gaps(fillable):
+            if not use[g.joint]:
+                continue
+            seg = est[g.start:g.stop, g.joint]
+            if self.edge_correction:
+                a, b = g.start - 1, g.stop
+                o0 = src[a, g.joint] - est[a, g.joint]
+                o1 = src[b, g.joint] - est[b, g.joint]
+                w = ((time[g.start:g.stop] - time[a]) / (time[b] - time[a]))[:, None]
+                seg = seg + (1 - w) * o0 + w * o1
+            out[g.start:g.stop, g.joint] = seg
+        return out
