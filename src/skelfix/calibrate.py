@@ -307,7 +307,8 @@ def _robust(series: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[n
     return med, spread, count.astype(np.int64)
 
 
-def calibrate(motion: Motion, /, *, tolerance: float = 0.1, use_tpose: bool = True,
+def calibrate(motion: Motion, /, *, tolerance: float = 0.1,
+              tpose: Literal["auto", "off"] | tuple[int, int] = "auto",
               min_tpose_s: float = 0.5) -> Calibration:
     """Calibrate a subject: bone lengths from a T-pose when there is one, else from observed frames.
 
@@ -317,10 +318,12 @@ def calibrate(motion: Motion, /, *, tolerance: float = 0.1, use_tpose: bool = Tr
         The recording (not modified).
     tolerance
         ``a`` of formula (2), the allowed relative error of each anthropometric ratio.
-    use_tpose
-        Look for a T-pose segment (:func:`find_tpose`) and take the lengths from it.
+    tpose
+        ``"auto"``: look for a T-pose segment (:func:`find_tpose`) and take the lengths from it;
+        ``"off"``: use all observed frames; ``(start, stop)``: the frame span of a T-pose (or any
+        calibration segment) the caller knows.
     min_tpose_s
-        Shortest T-pose accepted, seconds.
+        Shortest T-pose accepted by the ``"auto"`` search, seconds.
 
     Returns
     -------
@@ -350,7 +353,17 @@ def calibrate(motion: Motion, /, *, tolerance: float = 0.1, use_tpose: bool = Tr
     pos[~observed_mask(motion)] = np.nan
     series = bone_length_series(pos, motion.skeleton.parents)
     lengths, spread, count = _robust(series)
-    span = find_tpose(motion, min_duration_s=min_tpose_s) if use_tpose else None
+    span: tuple[int, int] | None
+    if isinstance(tpose, tuple):
+        ok = (len(tpose) == 2 and all(isinstance(v, (int, np.integer)) for v in tpose)
+              and 0 <= tpose[0] < tpose[1] <= motion.n_frames)
+        check_param("calibrate", "tpose", tpose, ok,
+                    f"'auto', 'off' or a (start, stop) frame span within 0..{motion.n_frames}")
+        span = (int(tpose[0]), int(tpose[1]))
+    else:
+        check_param("calibrate", "tpose", tpose, tpose in ("auto", "off"),
+                    "'auto', 'off' or a (start, stop) frame span")
+        span = find_tpose(motion, min_duration_s=min_tpose_s) if tpose == "auto" else None
     source: Literal["tpose", "observed"] = "observed"
     if span is not None:
         t_len, t_spread, t_count = _robust(series[span[0]:span[1]])
