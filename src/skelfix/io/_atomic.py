@@ -11,7 +11,24 @@ from typing import IO, Any
 
 from .._errors import OverwriteError
 
-__all__ = ["atomic_write", "refuse_input_overwrite"]
+__all__ = ["atomic_write", "atomic_path", "refuse_input_overwrite"]
+
+
+def _umask_mode() -> int:
+    """The mode a plain ``open(..., "w")`` would give a new file (0o666 minus the umask)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _publish(tmp: str, p: Path) -> None:
+    """Give the temporary file normal permissions (mkstemp makes it 0600), then rename it onto p."""
+    try:
+        mode = (p.stat().st_mode & 0o777) if p.exists() else _umask_mode()
+        os.chmod(tmp, mode)
+    except OSError:
+        pass
+    os.replace(tmp, p)
 
 
 def _same(a: Path, b: Path) -> bool:
@@ -48,7 +65,7 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w", **open_kw: Any) 
             yield f
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, p)
+        _publish(tmp, p)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
@@ -64,7 +81,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
-        os.replace(tmp, p)
+        _publish(tmp, p)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)

@@ -196,7 +196,7 @@ def write_azure_json(motion: Motion | Sequence[Motion], path: str | Path, /, *,
             })
     doc = {
         "k4abt_sdk_version": str(motions[0].meta.get("k4abt_sdk_version") or "unknown"),
-        "source_file": str(motions[0].meta.get("source", "")),
+        "source_file": Path(str(motions[0].meta.get("source", ""))).name,
         "joint_names": list(sk.joints),
         "bone_list": [[sk.joints[c], sk.joints[pp]] for pp, c in sk.bones],
         "frames": [{"frame_id": i, "timestamp_usec": t, "num_bodies": len(b), "bodies": b}
