@@ -38,7 +38,7 @@ def jump(motion: Motion, /, *, max_speed_mps: float = 10.0, max_accel_mps2: floa
     ``max_span_s`` are the displaced stretch (a one-frame spike flags one frame, a joint that jumps
     away and back flags what lay between). An event without a return flags only its own sample. Smaller
     one-sample spikes are caught by the centred acceleration: a sample where it exceeds
-    ``max_accel_mps2`` and is a local maximum is flagged.
+    ``max_accel_mps2`` and at least 1.5 times that of both neighbours is flagged.
 
     Notes
     -----
@@ -77,7 +77,9 @@ def jump(motion: Motion, /, *, max_speed_mps: float = 10.0, max_accel_mps2: floa
             vel = np.diff(pos[idx, j], axis=0) / np.diff(tt)[:, None]
             acc = np.linalg.norm(np.diff(vel, axis=0), axis=1) / (0.5 * (tt[2:] - tt[:-2]))
             pad = np.concatenate(([0.0], acc, [0.0]))
-            peak = (acc > max_accel_mps2) & (acc >= pad[:-2]) & (acc >= pad[2:])
+            # a displaced sample bends the path twice as hard as its neighbours; a step (which the
+            # speed test handles) bends it equally at both ends
+            peak = (acc > max_accel_mps2) & (acc >= 1.5 * np.fmax(pad[:-2], pad[2:]))
             flag[idx[1:-1][peak], j] = True
     return Flags.single("jump", flag, motion.joints,
                         details={"max_speed_mps": max_speed_mps, "max_accel_mps2": max_accel_mps2})
