@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from ..skeleton import Skeleton
 from . import register
 from ._base import FillMethod, gaps
-from .pattern import Rigid, rank_donors
+from .pattern import Rigid, _check_context, rank_donors
 
 try:  # registered only when the peer package is importable
     from gapfill import gapfill as _gf
@@ -95,6 +95,9 @@ if _gf is not None:
         summary = "peer: gapfill.fill_marker_gap_pattern (donor pattern fill)"
         context_s: float = 2.0
 
+        def validate(self) -> None:
+            _check_context("gapfill_pattern", self.context_s)
+
         def fill_array(self, positions: NDArray[np.float64], time: NDArray[np.float64], /, *,
                        fillable: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
             src = np.array(positions, copy=True)
@@ -118,6 +121,9 @@ if _gf is not None:
         name = "gapfill_rigid"
         summary = "peer: gapfill.fill_marker_gap_rbt (rigid-body cluster fill)"
         context_s: float = 2.0
+
+        def validate(self) -> None:
+            _check_context("gapfill_rigid", self.context_s)
 
         def fill_array(self, positions: NDArray[np.float64], time: NDArray[np.float64], /, *,
                        fillable: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
