@@ -128,10 +128,11 @@ def read_ntu(path: str | Path, /, *, fps: float = 30.0) -> Motion | list[Motion]
 
 
 def write_ntu(motion: Motion | Sequence[Motion], path: str | Path, /, *, fps: float | None = None) -> None:
-    """Write the NTU layout; frame index = round((time - first time) * fps).
+    """Write the NTU layout: one frame per distinct time stamp of the bodies.
 
-    ``fps`` defaults to the motions' real rate (1 / median frame spacing), so a 30.3 Hz Kinect
-    recording keeps one line per frame. NTU has no time stamps: reading back gives ``k / 30``.
+    A spacing of ``k`` frame periods (``1 / fps``, default the median spacing) advances the frame
+    number by ``k``, so frames the sensor dropped stay empty frames. NTU has no time stamps:
+    reading back gives ``frame / 30``.
     """
     p = Path(path)
     motions = [motion] if isinstance(motion, Motion) else list(motion)
@@ -139,12 +140,14 @@ def write_ntu(motion: Motion | Sequence[Motion], path: str | Path, /, *, fps: fl
     for m in motions:
         if m.skeleton != sk:
             raise ParameterError("write_ntu needs kinect_v2 motions (25 joints); write .json instead.")
+    union = np.unique(np.concatenate([m.time for m in motions]))
+    d = np.diff(union)
     if fps is None:
-        dts = np.concatenate([np.diff(m.time) for m in motions])
-        rate = float(1.0 / np.median(dts)) if dts.size else 30.0
+        step = float(np.median(d)) if d.size else 1 / 30
     else:
-        rate = float(fps)
-    t0 = min(float(m.time[0]) for m in motions)
+        step = 1.0 / float(fps)
+    # frame numbers: one per time stamp, and a gap of k periods skips k - 1 frame numbers
+    union_idx = np.concatenate([[0], np.cumsum(np.maximum(1, np.rint(d / step)))]).astype(np.int64)
     frames: dict[int, list[str]] = {}
     for k, m in enumerate(motions):
         bid = m.meta.get("body_id")
@@ -154,10 +157,7 @@ def write_ntu(motion: Motion | Sequence[Motion], path: str | Path, /, *, fps: fl
         miss = np.isnan(m.positions[..., 0])
         st[miss] = 0
         pos = np.where(miss[..., None], 0.0, m.positions)
-        idx = np.rint((m.time - t0) * rate).astype(np.int64)
-        if len(np.unique(idx)) != len(idx):
-            raise ParameterError(f"write_ntu: two frames of body {bid} fall on one frame index at {rate} Hz; "
-                                 "pass the recording's fps=.")
+        idx = union_idx[np.searchsorted(union, m.time)]
         for f in range(m.n_frames):
             lines = [f"{bid} 0 0 0 0 0 0 0 0 2", "25"]
             lines += [" ".join(repr(float(v)) for v in pos[f, j]) + f" 0 0 0 0 0 0 0 0 {int(st[f, j])}"
