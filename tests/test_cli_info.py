@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SHARED_DATA, TEST_DATA, shared
 
+from conftest import SHARED_DATA, TEST_DATA, shared
 from skelfix.cli import main
 
 

@@ -8,9 +8,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import TEST_DATA, shared
 
 import skelfix
+from conftest import TEST_DATA, shared
 from skelfix import OverwriteError, take_frames
 from skelfix.motion import thaw
 
