@@ -132,7 +132,8 @@ def test_root_translation_and_rate(tmp_path):
 @pytest.mark.parametrize(("scale", "unit"), [(0.01, "m"), (0.3, "cmu"), (1.0, "cm"), (10.0, "mm")])
 def test_unit_thresholds(tmp_path, scale, unit):
     # a 'body' whose rest pose spans 100 * scale units: 1, 30, 100, 1000
-    text = _BVH.replace("OFFSET 100 0 0", f"OFFSET {100 * scale} 0 0").replace("OFFSET 0 50 0", f"OFFSET 0 {50 * scale} 0")
+    text = _BVH.replace("OFFSET 100 0 0", f"OFFSET {100 * scale} 0 0")
+    text = text.replace("OFFSET 0 50 0", f"OFFSET 0 {50 * scale} 0")
     p = tmp_path / "u.bvh"
     p.write_text(text.format(rot="Zrotation Yrotation Xrotation", n=1, rows="0 0 0 0 0 0 0 0 0"))
     assert read_bvh(p).meta["units"] == unit
