@@ -49,7 +49,7 @@ def capsule_pairs(skeleton: Skeleton, min_separation: int = 3) -> tuple[tuple[in
 
 
 def collision(motion: Motion, /, *, calibration: Calibration | None = None, radius_scale: float = 1.0,
-              min_separation: int = 3, limb_pairs: bool = False, attach_fraction: float = 0.25) -> Flags:
+              min_separation: int = 3, limb_pairs: bool = False, attach_fraction: float = 0.35) -> Flags:
     """Flag limbs that pass through the body or through each other.
 
     Each bone with a radius in the skeleton's ``segment_radii_m`` is a capsule (a segment swept by a

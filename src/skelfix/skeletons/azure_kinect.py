@@ -66,7 +66,7 @@ SEGMENT_RADII_M: dict[str, float] = {
     "SPINE_NAVEL": 0.1,
     "SPINE_CHEST": 0.1,
     "NECK": 0.08,
-    "HEAD": 0.09,
+    "HEAD": 0.06,
     "ELBOW_LEFT": 0.045,
     "ELBOW_RIGHT": 0.045,
     "WRIST_LEFT": 0.035,

@@ -52,7 +52,7 @@ ANGLE_LIMITS: dict[str, tuple[float, float]] = {
 SEGMENT_RADII_M: dict[str, float] = {
     "Spine": 0.1,
     "ShoulderCenter": 0.1,
-    "Head": 0.09,
+    "Head": 0.06,
     "ElbowLeft": 0.045,
     "ElbowRight": 0.045,
     "WristLeft": 0.035,

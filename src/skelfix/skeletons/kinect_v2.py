@@ -58,7 +58,7 @@ SEGMENT_RADII_M: dict[str, float] = {
     "SpineMid": 0.1,
     "SpineShoulder": 0.1,
     "Neck": 0.07,
-    "Head": 0.09,
+    "Head": 0.06,
     "ElbowLeft": 0.045,
     "ElbowRight": 0.045,
     "WristLeft": 0.035,
