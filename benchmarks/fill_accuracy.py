@@ -16,14 +16,15 @@ from __future__ import annotations
 
 import argparse
 import time as _time
+import warnings
 from collections import defaultdict
 
 import numpy as np
 
-import skelfix
 from skelfix.bench.data import load
 from skelfix.bench.gaps import simulate_cases
 from skelfix.calibrate import bone_length_series
+from skelfix.filling import get_method
 
 INTERP = ("linear", "pchip", "spline")
 
@@ -50,9 +51,11 @@ def main() -> None:
     cases = simulate_cases([(s.id, s.observed, s.truth.skeleton, s.fps) for s in seqs],
                            gap_frames=args.gaps, patterns=args.patterns, reps=args.reps,
                            seed=args.seed)
-    lengths = {s.id: np.nanmedian(bone_length_series(np.asarray(s.truth.positions),
-                                                     s.truth.skeleton.parents), axis=0)
-               for s in seqs}
+    with warnings.catch_warnings():  # bones never observed give NaN (All-NaN slice)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        lengths = {s.id: np.nanmedian(bone_length_series(np.asarray(s.truth.positions),
+                                                         s.truth.skeleton.parents), axis=0)
+                   for s in seqs}
     med: dict[tuple, list[float]] = defaultdict(list)
     bone: dict[tuple, list[float]] = defaultdict(list)
     secs: dict[str, float] = defaultdict(float)
@@ -62,16 +65,20 @@ def main() -> None:
         pos = truth.copy()
         sl = slice(c.start, c.stop)
         pos[sl][c.mask] = np.nan
-        m = s.truth.replace(positions=pos)
+        fillable = np.zeros(pos.shape[:2], dtype=bool)
+        fillable[sl] = c.mask
         for meth in args.methods:
+            fm = get_method(meth, **params.get(meth, {}))
             t0 = _time.perf_counter()
-            out = skelfix.fill(m, method=meth, max_gap_s=None, **params.get(meth, {}))
+            # only the case's own entries are filled (the recording's real gaps stay as they are)
+            est = fm.fill_array(pos.copy(), s.truth.time, fillable=fillable, skeleton=s.truth.skeleton)
             secs[meth] += _time.perf_counter() - t0
-            got = np.asarray(out.positions)[sl][c.mask]
+            full = np.where(fillable[..., None], est, pos)
+            got = full[sl][c.mask]
             err = np.linalg.norm(got - truth[sl][c.mask], axis=1) * 1000
             key = (s.group, c.pattern, c.gap_frames, meth)
             med[key].append(float(np.nanmean(err)) if np.isfinite(err).any() else np.nan)
-            bl = bone_length_series(np.asarray(out.positions)[sl], s.truth.skeleton.parents)
+            bl = bone_length_series(full[sl], s.truth.skeleton.parents)
             sk = s.truth.skeleton
             touch = c.mask.copy()
             for ch, par in sk.bones:

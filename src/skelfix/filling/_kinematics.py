@@ -180,6 +180,24 @@ class BoneGap:
     #: local directions towards the joint's per-coordinate cubic-spline position (gap frames),
     #: when the caller asked for them (``with_spline=True``)
     spline: NDArray[np.float64] | None = None
+    #: window world positions of the joint (NaN where unknown) and of its parent, and the frames
+    joint_w: NDArray[np.float64] | None = None
+    parent_w: NDArray[np.float64] | None = None
+    frames: NDArray[np.float64] | None = None
+
+    def hide(self, start: int, stop: int) -> BoneGap:
+        """The same window with known frames ``start:stop`` hidden as a pseudo-gap (for validation)."""
+        known = self.known.copy()
+        known[start:stop] = False
+        gap = np.zeros_like(known)
+        gap[start:stop] = True
+        jw = None
+        if self.joint_w is not None:
+            jw = self.joint_w.copy()
+            jw[start:stop] = np.nan
+        return BoneGap(tau=self.tau - self.tau[start - 1], dirs=np.where(known[:, None], self.dirs, np.nan),
+                       known=known, gap=gap, i0=start - 1, i1=stop, spline=None, joint_w=jw,
+                       parent_w=self.parent_w, frames=self.frames)
 
 
 Estimator = Callable[[BoneGap], NDArray[np.float64]]
@@ -334,8 +352,11 @@ def bone_fill(
                 spl = _normalize(np.einsum("nkc,nk->nc", Fg, sw - est[s:e, p]))
                 if not np.isfinite(spl).all():
                     spl = None
+            jw = est[a:b, j].copy()
+            jw[~known] = np.nan
             bg = BoneGap(tau=time[a:b] - time[s - 1], dirs=np.where(known[:, None], dirs, np.nan),
-                         known=known, gap=gap, i0=i0, i1=i1, spline=spl)
+                         known=known, gap=gap, i0=i0, i1=i1, spline=spl, joint_w=jw,
+                         parent_w=est[a:b, p], frames=F)
             d = _normalize(np.asarray(estimator(bg), dtype=np.float64))
             if not np.isfinite(d).all():
                 spline_fill_gap(est, time, j, s, e, max(C, 4))
@@ -414,3 +435,19 @@ def local_spline_dirs(bg: BoneGap) -> NDArray[np.float64]:
     if int(k.sum()) < 4:
         return static_dirs(bg)
     return CubicSpline(bg.tau[k], bg.dirs[k], axis=0)(bg.tau[bg.gap])
+
+
+def world_spline_dirs(bg: BoneGap) -> NDArray[np.float64]:
+    """Local directions from the parent towards the joint's per-coordinate cubic spline.
+
+    The spline runs through the joint's own known world positions in the window; this carries the
+    per-coordinate interpolation (best on very short gaps) into the bone-based rebuild.
+    """
+    if bg.joint_w is None or bg.parent_w is None or bg.frames is None:
+        return static_dirs(bg)
+    k = bg.known
+    if int(k.sum()) < 4:
+        return static_dirs(bg)
+    w = CubicSpline(bg.tau[k], bg.joint_w[k], axis=0)(bg.tau[bg.gap])
+    v = w - bg.parent_w[bg.gap]
+    return np.einsum("nkc,nk->nc", bg.frames[bg.gap], v)

@@ -20,7 +20,7 @@ the paper's Fig. 8.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +30,15 @@ from .._errors import check_param
 from ..skeleton import Skeleton
 from . import register
 from ._base import FillMethod
-from ._kinematics import BoneGap, Frame, Length, bone_fill, local_spline_dirs, static_dirs
+from ._kinematics import (
+    BoneGap,
+    Frame,
+    Length,
+    bone_fill,
+    local_spline_dirs,
+    static_dirs,
+    world_spline_dirs,
+)
 from .dynamic import dynamic_dirs
 
 __all__ = ["DSRA", "weighted_polyfit", "fit_degree_press"]
@@ -120,6 +128,65 @@ def fused_dirs(bg: BoneGap, static: NDArray[np.float64], dynamic: NDArray[np.flo
     return f[2:] + (1.0 - u) * r0 + u * r1
 
 
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def pseudo_gaps(bg: BoneGap, margin: int = 4) -> list[tuple[int, int]]:
+    """Window spans of the gap's length, just before and just after it, that are fully known.
+
+    Each span and its two edge frames are known, with ``margin`` known frames between it and the
+    real gap, so hiding it reproduces the real gap's situation on data whose truth is known.
+    """
+    m = int(bg.gap.sum())
+    n = bg.known.size
+    out = []
+    stop = bg.i0 - margin
+    start = stop - m
+    if start >= 1 and bg.known[start - 1:stop + 1].all():
+        out.append((start, stop))
+    start = bg.i1 + margin + 1
+    stop = start + m
+    if stop < n and bg.known[start - 1:stop + 1].all():
+        out.append((start, stop))
+    return out
+
+
+def validated_dirs(bg: BoneGap, candidates: dict[str, Callable[[BoneGap], NDArray[np.float64]]],
+                   *, mode: str, fallback: str) -> tuple[NDArray[np.float64], dict[str, float]]:
+    """Each candidate's estimate, weighted by its error on pseudo-gaps cut next to the real gap.
+
+    ``mode="best"`` takes the candidate with the smallest error, ``"blend"`` weights every candidate
+    by the inverse square of its error. Returns the directions and the error per candidate (the
+    mean chord between unit directions, i.e. the position error per metre of bone).
+    """
+    spans = pseudo_gaps(bg)
+    est = {k: _unit(np.asarray(f(bg), dtype=np.float64)) for k, f in candidates.items()}
+    if not spans:
+        return est[fallback], {}
+    err = {k: 0.0 for k in candidates}
+    for a, b in spans:
+        sub = bg.hide(a, b)
+        truth = bg.dirs[a:b]
+        for k, f in candidates.items():
+            e = np.linalg.norm(_unit(np.asarray(f(sub), dtype=np.float64)) - truth, axis=1)
+            err[k] += float(np.mean(e)) if np.isfinite(e).all() else np.inf
+    err = {k: v / len(spans) for k, v in err.items()}
+    ok = {k: v for k, v in err.items() if np.isfinite(v) and np.isfinite(est[k]).all()}
+    if not ok:
+        return est[fallback], err
+    if mode == "best":
+        return est[min(ok, key=ok.__getitem__)], err
+    w = {k: 1.0 / (v * v + 1e-12) for k, v in ok.items()}
+    tot = sum(w.values())
+    out = sum(w[k] / tot * est[k] for k in ok)
+    return np.asarray(out), err
+
+
+_KINDS = ("fused", "static", "dynamic", "hermite", "wspline", "paper")
+
+
 @register
 @dataclass(frozen=True, kw_only=True)
 class DSRA(FillMethod):
@@ -158,6 +225,7 @@ class DSRA(FillMethod):
     n_fit: int = 4
     frame: Frame = "torso"
     length: Length = "edges"
+    choose: str = "blend"
     only: str = "fused"
 
     def validate(self) -> None:
@@ -179,11 +247,18 @@ class DSRA(FillMethod):
                     "an int >= 2")
         check_param("dsra", "frame", self.frame, self.frame in ("torso", "parent", "world"),
                     "'torso', 'parent' or 'world'")
+        check_param("dsra", "length", self.length, self.length in ("calibrated", "edges"),
+                    "'calibrated' or 'edges'")
+        check_param("dsra", "choose", self.choose, self.choose in ("blend", "best", "paper"),
+                    "'blend', 'best' or 'paper'")
+        check_param("dsra", "only", self.only, self.only in _KINDS, f"one of {_KINDS}")
 
     def _context(self, m: int) -> int:
         if self.context_frames is not None:
             return self.context_frames
-        return max(8, m)
+        if self.choose == "paper":
+            return max(8, m)
+        return 2 * m + 12
 
     def _estimate(self, bg: BoneGap, kind: str) -> NDArray[np.float64]:
         st = static_dirs(bg)
@@ -194,10 +269,22 @@ class DSRA(FillMethod):
             return dy
         if kind == "hermite":
             return local_spline_dirs(bg)
-        return fused_dirs(bg, st, dy, weight_static=self.weight_static,
-                          weight_dynamic=self.weight_dynamic, degrees=self.degrees,
-                          weight_spline=self.weight_spline, hermite=local_spline_dirs(bg),
-                          weight_hermite=self.weight_hermite)
+        if kind == "wspline":
+            return world_spline_dirs(bg)
+
+        def paper(b: BoneGap) -> NDArray[np.float64]:
+            return fused_dirs(b, static_dirs(b), dynamic_dirs(b, n_fit=self.n_fit),
+                              weight_static=self.weight_static,
+                              weight_dynamic=self.weight_dynamic, degrees=self.degrees)
+
+        if self.choose == "paper" or kind == "paper":
+            return paper(bg)
+        cands = {"static": static_dirs, "hermite": local_spline_dirs,
+                 "spline": world_spline_dirs, "paper": paper}
+        m = int(bg.gap.sum())
+        d, _ = validated_dirs(bg, cands, mode=self.choose,
+                              fallback="static" if m >= 15 else "hermite")
+        return d
 
     def _run(self, positions: NDArray[np.float64], time: NDArray[np.float64],
              fillable: NDArray[np.bool_], skeleton: Skeleton, kind: str) -> NDArray[np.float64]:
