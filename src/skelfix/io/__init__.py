@@ -106,7 +106,7 @@ def _head(path: Path, n: int = 4096) -> bytes:
         try:
             with gzip.open(path, "rb") as g:
                 return g.read(n)
-        except (OSError, EOFError) as e:
+        except (OSError, EOFError, zlib.error) as e:
             raise FileFormatError(path, f"gzip stream is damaged ({e})",
                                   fix="re-export or re-download the file") from None
     return raw
@@ -131,6 +131,14 @@ def detect_format(path: str | os.PathLike[str], /, *, for_writing: bool = False)
     head = _head(p)
     if not head.strip():
         raise FileFormatError(p, "the file is empty", fix="check that the export finished")
+    from ._common import looks_binary
+
+    if looks_binary(head):
+        nul = head.find(b"\x00")
+        raise FileFormatError(
+            p, f"the file is binary, not a {suf} text export", where=f"byte {nul}" if nul >= 0 else None,
+            fix="check that this is the right file (it may be damaged or of another format)",
+        )
     for spec in sorted(cands, key=lambda s: -s.priority):
         if spec.sniff is not None and spec.sniff(head):
             return spec.name

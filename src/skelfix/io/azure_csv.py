@@ -155,7 +155,7 @@ def _conf_from_levels(path: Path, c: NDArray[np.float64], line_no: Sequence[int]
     if not ok.all():
         r, j = np.argwhere(~ok)[0]
         raise FileFormatError(
-            path, f"confidence level {c[r, j]!r} is not 0, 1, 2 or 3", where=f"line {line_no[r]}",
+            path, f"confidence level {c[r, j]:g} is not 0, 1, 2 or 3", where=f"line {line_no[r]}",
             fix="Azure Kinect confidence is 0 NONE, 1 LOW, 2 MEDIUM, 3 HIGH",
         )
     return _CONF_LEVELS[c.astype(np.intp)]
