@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import shared
 from scipy.spatial.transform import Rotation
 
 import skelfix
+from conftest import shared
 from skelfix import Motion, ParameterError, skeletons
 from skelfix.export import _kinematics as kinematics
 from skelfix.export.bvh import euler_channels, write_bvh

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import shared
 from scipy.spatial.transform import Rotation
 
 import skelfix
+from conftest import shared
 from skelfix import Motion, ParameterError
 from skelfix.export import _kinematics as kinematics
 from skelfix.io.gltf import gltf_document, write_glb, write_gltf

@@ -7,9 +7,9 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import shared
 
 import skelfix
+from conftest import shared
 from skelfix import DataError, Motion, ParameterError
 from skelfix.cli import main
 from skelfix.render import frame_times, render, render_frames

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import shared
 
 import skelfix
+from conftest import shared
 from skelfix import DataError, Motion
 from skelfix.cli import main
 from skelfix.viewer import build_page, spans, write_page
@@ -202,7 +202,7 @@ def test_play_pause_scrub_speed(browser_page):
     page = browser_page[0]
     page.select_option("#speed", "4")
     assert state(page, "speed") == 4
-    page.evaluate("document.getElementById('frame').value = 0; document.getElementById('frame').dispatchEvent(new Event('input'))")
+    page.evaluate("const s = document.getElementById('frame'); s.value = 0; s.dispatchEvent(new Event('input'))")
     assert state(page, "frame") == 0
     page.click("#play")
     assert state(page, "playing") is True

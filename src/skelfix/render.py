@@ -2,11 +2,12 @@
 
 Frames are drawn with Pillow's ``ImageDraw`` straight into an RGB image (a static background of
 floor grid and labels is drawn once and copied), then piped to the ffmpeg binary that ships with
-``imageio-ffmpeg`` (H.264 MP4) or assembled by Pillow (GIF). The figure is seen from the front and a
-little to the side (``yaw_deg``) and from above (12 degrees) in the export frame of :mod:`skelfix.export._kinematics` (Y up,
-the subject facing +Z), orthographic, at one fixed scale for the whole take so the figure never
-jumps. Joints skelfix filled are orange, joints missing or low-confidence in the raw take red. A
-bar along the bottom shows where the frame is in the take and where the fills are.
+``imageio-ffmpeg`` (H.264 MP4) or assembled by Pillow (GIF). The figure is seen from the front, a
+little to the side (``yaw_deg``) and from above (12 degrees), in the export frame of
+:mod:`skelfix.export._kinematics` (Y up, the subject facing +Z), orthographic, at one fixed scale
+for the whole take so the figure never jumps. Joints skelfix filled are orange, joints missing or
+low-confidence in the raw take red. A bar along the bottom shows where the frame is in the take
+and where the fills are.
 
 The video runs at the take's rate (``fps`` to change it), on a uniform clock: for each output time
 the nearest recorded frame is shown, so dropped tracker frames do not speed the video up.
@@ -163,8 +164,8 @@ def render_frames(
     bar_y, bar_x0, bar_x1 = h - 22, 12, w - 12
     d.rectangle([bar_x0, bar_y - 4, bar_x1, bar_y + 4], fill=(229, 231, 235))
     xs = bar_x0 + (bar_x1 - bar_x0) * np.arange(raw.n_frames) / max(1, raw.n_frames - 1)
-    for f in np.flatnonzero(any_fill):
-        d.line([(xs[f], bar_y - 4), (xs[f], bar_y + 4)], fill=ORANGE, width=1)
+    for fi in np.flatnonzero(any_fill):
+        d.line([(xs[fi], bar_y - 4), (xs[fi], bar_y + 4)], fill=ORANGE, width=1)
     legend = "orange: filled by skelfix   red: missing / low confidence"
     d.text((w - 12 - d.textlength(legend, font=small), 12), legend, fill=(75, 85, 99), font=small)
 

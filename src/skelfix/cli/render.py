@@ -54,12 +54,14 @@ def run(args: argparse.Namespace) -> int:
         try:
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-            bar = Progress("rendering", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                           transient=True)
-            task = bar.add_task("render", total=None)
+            progress_bar = Progress("rendering", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                                    transient=True)
+            task = progress_bar.add_task("render", total=None)
 
             def update(done: int, total: int) -> None:
-                bar.update(task, completed=done, total=total)
+                progress_bar.update(task, completed=done, total=total)
+
+            bar = progress_bar
         except ImportError:
             bar = None
     if bar is not None:

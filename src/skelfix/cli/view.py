@@ -54,8 +54,8 @@ def expected_errors_from_report(path: str, joints: tuple[str, ...], time: Any) -
 
     try:
         rep = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise FileFormatError(path, f"not a JSON report ({e})", fix="pass the file written by --report") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise FileFormatError(path, f"not a JSON report ({err})", fix="pass the file written by --report") from None
     gaps: list[Any] = []
     stack = [rep]
     while stack:  # find every list of gap-like objects, wherever the report keeps them
@@ -76,13 +76,13 @@ def expected_errors_from_report(path: str, joints: tuple[str, ...], time: Any) -
         mm = val * 1000.0 if key.endswith("_m") else float(val)
         if "start_frame" in g or "start" in g:
             s = int(g.get("start_frame", g.get("start", 0)))
-            e = int(g.get("stop_frame", g.get("stop", g.get("end", s + 1))))
+            stop = int(g.get("stop_frame", g.get("stop", g.get("end", s + 1))))
         elif "start_s" in g:
             s = int(np.searchsorted(t - t[0], float(g["start_s"]) - 1e-9))
-            e = int(np.searchsorted(t - t[0], float(g.get("stop_s", g["start_s"])) + 1e-9))
+            stop = int(np.searchsorted(t - t[0], float(g.get("stop_s", g["start_s"])) + 1e-9))
         else:
             continue
-        out.setdefault(str(g["joint"]), []).append((s, e, mm))
+        out.setdefault(str(g["joint"]), []).append((s, stop, mm))
     return out
 
 

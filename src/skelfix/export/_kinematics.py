@@ -374,7 +374,6 @@ def _orientation_target(q_wxyz: NDArray[np.float64], m_axes: NDArray[np.float64]
                         base: Rotation, rest_dir: NDArray[np.float64],
                         v: NDArray[np.float64]) -> Rotation:
     """Global orientations that follow the tracker's joint orientation since the reference frame."""
-    n = len(q_wxyz)
     good = np.isfinite(q_wxyz).all(axis=1) & (np.linalg.norm(np.nan_to_num(q_wxyz), axis=1) > 1e-6)
     if not good[ref]:
         if not good.any():

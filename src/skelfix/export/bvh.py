@@ -13,8 +13,8 @@ every joint also gets ``Xposition Yposition Zposition`` channels that carry its 
 the file reproduces the input positions exactly. Those channels *replace* the joint's ``OFFSET``, as
 Blender, bvhio and MotionBuilder read them (MotionBuilder writes such files with the channels equal
 to the ``OFFSET`` at rest); a reader that adds ``OFFSET`` and channels misplaces such joints. The
-root's ``OFFSET`` is always zero, so both readings agree for the root. The default ``"calibrated"`` writes rotations only, the form retargeting
-tools expect.
+root's ``OFFSET`` is always zero, so both readings agree for the root. The default
+``"calibrated"`` writes rotations only, the form retargeting tools expect.
 
 BVH needs a constant frame rate: ``Frame Time`` is ``1 / motion.fps``; frames the tracker dropped
 are not re-inserted (resample first if the timing matters).
