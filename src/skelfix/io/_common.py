@@ -150,4 +150,4 @@ def clean_time(path: Path, time: NDArray[np.float64], lines: Sequence[int]) -> t
         )
     dup = np.flatnonzero(d == 0) + 1
     keep = np.setdiff1d(np.arange(t.size), dup)
-    return keep, [int(lines[k]) for k in dup]
+    return keep, [int(lines[int(k)]) for k in dup]

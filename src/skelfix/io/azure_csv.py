@@ -313,23 +313,23 @@ def write_azure_csv(motion: Motion | Sequence[Motion], path: str | Path, /) -> N
         lv = _levels(m.confidence, m.positions)
         mm = m.positions * 1000.0
         ts = np.rint(m.time * 1e6).astype(np.int64)
-        for f in range(m.n_frames):
-            parts = [str(int(ts[f])), str(bid)]
-            for j in range(m.n_joints):
+        for fi in range(m.n_frames):
+            parts = [str(int(ts[fi])), str(bid)]
+            for ji in range(m.n_joints):
                 if has_conf:
-                    parts.append(str(int(lv[f, j])))
-                parts += [_fmt(mm[f, j, 0]), _fmt(mm[f, j, 1]), _fmt(mm[f, j, 2])]
-            rows.append((int(ts[f]), k, ";".join(parts)))
+                    parts.append(str(int(lv[fi, ji])))
+                parts += [_fmt(float(mm[fi, ji, 0])), _fmt(float(mm[fi, ji, 1])), _fmt(float(mm[fi, ji, 2]))]
+            rows.append((int(ts[fi]), k, ";".join(parts)))
     rows.sort(key=lambda r: (r[0], r[1]))
     text = ";".join(header) + "\n" + "".join(r[2] + "\n" for r in rows)
     if p.name.lower().endswith(".gz"):
         import gzip
 
-        with atomic_write(p, "wb") as f:
-            f.write(gzip.compress(text.encode("ascii"), mtime=0))
+        with atomic_write(p, "wb") as fb:
+            fb.write(gzip.compress(text.encode("ascii"), mtime=0))
     else:
-        with atomic_write(p, "w", encoding="ascii", newline="") as f:
-            f.write(text)
+        with atomic_write(p, "w", encoding="ascii", newline="") as fh:
+            fh.write(text)
 
 
 register(FormatSpec(

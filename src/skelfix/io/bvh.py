@@ -292,11 +292,11 @@ def read_bvh(path: str | Path, /, *, units: str = "auto", end_sites: bool = Fals
         data = np.array(" ".join(rows).split(), dtype=np.float64).reshape(n_frames, n_ch)
     except ValueError:
         for i, s in enumerate(body, start=mi + 4):
-            for k, v in enumerate(s.split()):
+            for k, tok in enumerate(s.split()):
                 try:
-                    float(v)
+                    float(tok)
                 except ValueError:
-                    raise FileFormatError(p, f"{v[:30]!r} is not a number", where=f"line {i}, value {k + 1}",
+                    raise FileFormatError(p, f"{tok[:30]!r} is not a number", where=f"line {i}, value {k + 1}",
                                           fix="the motion data is damaged; re-export the file") from None
         raise
     if not np.isfinite(data).all():
@@ -330,7 +330,8 @@ def read_bvh(path: str | Path, /, *, units: str = "auto", end_sites: bool = Fals
         bvh_end_sites={joints[jt.parent].name: (jt.offset * scale).tolist()
                        for jt in joints if jt.end_site},
     )
-    return Motion(positions=world[:, keep], time=np.arange(n_frames) * frame_time, skeleton=sk, meta=meta)
+    time = np.arange(n_frames, dtype=np.float64) * frame_time
+    return Motion(positions=world[:, keep], time=time, skeleton=sk, meta=meta)
 
 
 def _write_bvh(motion: Motion | Sequence[Motion], path: Path, /, **options: Any) -> None:

@@ -177,13 +177,13 @@ def write_generic_csv(motion: Motion | Sequence[Motion], path: str | Path, /) ->
     out = [tag + "\n", ",".join(head) + "\n"]
     pos = motion.positions
     conf = motion.confidence
-    for f in range(motion.n_frames):
-        cells = [repr(float(motion.time[f]))]
-        for j in range(motion.n_joints):
-            x, y, z = pos[f, j]
+    for fi in range(motion.n_frames):
+        cells = [repr(float(motion.time[fi]))]
+        for ji in range(motion.n_joints):
+            x, y, z = pos[fi, ji]
             cells += ["", "", ""] if x != x else [repr(float(x)), repr(float(y)), repr(float(z))]
             if conf is not None:
-                cells.append(repr(float(conf[f, j])))
+                cells.append(repr(float(conf[fi, ji])))
         out.append(",".join(cells) + "\n")
     with atomic_write(p, "w", encoding="utf-8", newline="") as fh:
         fh.writelines(out)

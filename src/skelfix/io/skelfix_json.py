@@ -116,7 +116,7 @@ def to_dict(motions: Sequence[Motion]) -> dict[str, Any]:
             "time": [float(t) for t in m.time],
             "positions": pos,
             "confidence": None if m.confidence is None else m.confidence.tolist(),
-            "filled": np.argwhere(m.filled).tolist(),
+            "filled": np.argwhere(np.asarray(m.filled)).tolist(),
             "meta": _enc(m.meta),
             "history": _enc(list(m.history)),
         })
