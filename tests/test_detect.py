@@ -297,3 +297,34 @@ def test_detectors_on_empty_and_all_missing() -> None:
         assert f["missing"].sum() == n * 32
         assert sum(int(f[r].sum()) for r in f.masks if r != "missing") == 0
         assert runs(f["jump"][:, 0]) == []
+
+
+# -- properties ------------------------------------------------------------------------------------
+
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from hypothesis.extra.numpy import arrays  # noqa: E402
+
+_pts = arrays(np.float64, (4, 3), elements=st.floats(-2, 2, allow_nan=False, width=32))
+
+
+@given(_pts)
+def test_segment_distance_matches_dense_sampling(p: np.ndarray) -> None:
+    d = float(segment_distance(p[0], p[1], p[2], p[3]))
+    s = np.linspace(0, 1, 201)
+    a = p[0] + s[:, None] * (p[1] - p[0])
+    b = p[2] + s[:, None] * (p[3] - p[2])
+    brute = np.linalg.norm(a[:, None] - b[None], axis=2).min()
+    assert d <= brute + 1e-9  # never more than any sampled pair
+    step = max(np.linalg.norm(p[1] - p[0]), np.linalg.norm(p[3] - p[2])) / 200
+    assert brute - d <= step + 1e-9  # and within the sampling step of the best one
+
+
+def test_detectors_do_not_depend_on_the_camera_pose(squat: Motion) -> None:
+    """Rotating and moving the whole recording changes no flag (all tests use the body's own axes)."""
+    th = np.radians(70.0)
+    rot = np.array([[np.cos(th), 0, np.sin(th)], [0, 1, 0], [-np.sin(th), 0, np.cos(th)]])
+    moved = _with(squat, np.asarray(squat.positions) @ rot.T + [1.0, -0.5, 2.0])
+    a, b = find_problems(squat), find_problems(moved)
+    for reason in a.masks:
+        np.testing.assert_array_equal(a[reason], b[reason], err_msg=reason)

@@ -120,15 +120,24 @@ def segment_closest(p1: NDArray[np.float64], q1: NDArray[np.float64], p2: NDArra
     c = (d1 * r).sum(-1)
     b = (d1 * d2).sum(-1)
     eps = 1e-12
+    a_ok, e_ok = a > eps, e > eps
+    a_safe = np.where(a_ok, a, 1.0)
+    e_safe = np.where(e_ok, e, 1.0)
     denom = a * e - b * b
     with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.where(denom > eps, np.clip((b * f - c * e) / np.where(denom > eps, denom, 1), 0, 1), 0.0)
-        t = np.where(e > eps, (b * s + f) / np.where(e > eps, e, 1), 0.0)
-        # t outside [0, 1]: clamp and recompute s
-        s = np.where(t < 0, np.clip(-c / np.where(a > eps, a, 1), 0, 1), s)
-        s = np.where(t > 1, np.clip((b - c) / np.where(a > eps, a, 1), 0, 1), s)
+        # general case; parallel segments (denom ~ 0) start from s = 0
+        general = denom > eps * np.maximum(a * e, eps)
+        s = np.where(general, np.clip((b * f - c * e) / np.where(general, denom, 1.0), 0, 1), 0.0)
+        t = (b * s + f) / e_safe
+        s = np.where(t < 0, np.clip(-c / a_safe, 0, 1), s)
+        s = np.where(t > 1, np.clip((b - c) / a_safe, 0, 1), s)
         t = np.clip(t, 0, 1)
-        s = np.where(a > eps, s, 0.0)
+        # degenerate segments: a point against a segment, or two points
+        s = np.where(~e_ok, np.clip(-c / a_safe, 0, 1), s)
+        t = np.where(~e_ok, 0.0, t)
+        t = np.where(~a_ok, np.clip(f / e_safe, 0, 1), t)
+        s = np.where(~a_ok, 0.0, s)
+        t = np.where(~a_ok & ~e_ok, 0.0, t)
     c1 = p1 + d1 * s[..., None]
     c2 = p2 + d2 * t[..., None]
     dist: NDArray[np.float64] = np.linalg.norm(c1 - c2, axis=-1)
