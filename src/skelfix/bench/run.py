@@ -41,7 +41,14 @@ QUICK: dict[str, Any] = {
     "patterns": ("joint", "chain"),
     "reps": 3,
     "sequences_per_group": 1,
-    "context_s": 3.0,
+    "context_s": 2.0,
+}
+#: defaults of a full run, chosen so that every registered method on the shared recordings
+#: finishes in under 20 minutes on 2 cores (docs/benchmarks.md has the measured time)
+DEFAULTS: dict[str, Any] = {
+    "reps": 3,
+    "sequences_per_group": 4,
+    "context_s": 2.0,
 }
 
 Progress = Callable[[int, int], None]
@@ -119,6 +126,7 @@ def run_benchmark(
     context_s: float | None = None,
     sequences_per_group: int | None = None,
     groups: Seq[str] | None = None,
+    causal_methods: Seq[str] | None = None,
     blas_threads: int | None = 1,
     progress: Progress | None = None,
 ) -> BenchmarkResult:
@@ -141,7 +149,8 @@ def run_benchmark(
         ``two-sided`` and/or ``causal``; default both when :mod:`skelfix.stream` provides
         ``run_causal``, else two-sided only (``meta['modes_skipped']`` says so).
     reps
-        Cases per sequence and setting; default 20 (``quick``: 3).
+        Cases per sequence and setting; default :data:`DEFAULTS` (``quick``: 3). BENCHMARK.md's
+        20 repetitions fit the time budget only for a few methods: pass ``reps=20`` for them.
     seed
         Placement seed.
     masks
@@ -152,11 +161,16 @@ def run_benchmark(
         The small CI subset :data:`QUICK` (explicit arguments still win).
     context_s
         Seconds of the sequence kept on each side of a gap in the window that is filled
-        (default 5; ``quick``: 3).
+        (default 2).
     sequences_per_group
-        Use only the first N sequences of each group (default all; ``quick``: 1).
+        Use only the first N sequences of each group (default :data:`DEFAULTS`; ``quick``: 1;
+        0 = all).
     groups
         Use only these groups.
+    causal_methods
+        Methods run in causal mode (default: ``dsra`` when registered, else the first method).
+        With ``lookahead=0`` the stream compensator only extrapolates and never calls the fill
+        method, so every method would score the same; ``"all"`` (or a list) runs them anyway.
     blas_threads
         Threads the BLAS library may use during the run (through ``threadpoolctl`` when it is
         installed; None leaves it alone). Each fill is a small problem, and a multi-threaded BLAS
@@ -176,13 +190,14 @@ def run_benchmark(
     ParameterError
         Bad settings, or causal mode asked for when :mod:`skelfix.stream` is missing.
     """
-    q = QUICK if quick else {}
+    q = QUICK if quick else DEFAULTS
     gap_frames = tuple(gap_frames if gap_frames is not None else q.get("gap_frames", GAP_FRAMES))
     patterns = tuple(patterns if patterns is not None else q.get("patterns", PATTERNS))
-    reps = int(reps if reps is not None else q.get("reps", 20))
-    context_s = float(context_s if context_s is not None else q.get("context_s", 5.0))
-    per_group = sequences_per_group if sequences_per_group is not None else q.get(
-        "sequences_per_group")
+    reps = int(reps if reps is not None else q["reps"])
+    context_s = float(context_s if context_s is not None else q["context_s"])
+    per_group = sequences_per_group if sequences_per_group is not None else q["sequences_per_group"]
+    if per_group == 0:
+        per_group = None
     if methods is None and quick:
         methods = [m for m in QUICK["methods"] if m in registered_methods()]
     check_param("bench", "context_s", context_s, context_s > 0, "a float > 0")
@@ -204,6 +219,16 @@ def run_benchmark(
     meths = _resolve_methods(methods)
     if not meths:
         raise ParameterError("The 'methods' parameter of bench must name at least one method.")
+    names = [m.name for m in meths]
+    if causal_methods is None:
+        causal = {"dsra"} if "dsra" in names else {names[0]}
+    elif causal_methods == "all" or list(causal_methods) == ["all"]:
+        causal = set(names)
+    else:
+        causal = set(causal_methods)
+        for c in causal:
+            check_param("bench", "causal_methods", c, c in names,
+                        f"'all' or names from the methods being run {names}")
 
     t_start = _time.perf_counter()
     skipped_files: list[dict[str, str]] = []
@@ -252,7 +277,7 @@ def run_benchmark(
             else:
                 stack.enter_context(threadpool_limits(limits=blas_threads))
         scores, errors = _loop(cases, by_id, meths, modes, context_s, detectors, stream_run, lengths,
-                               progress)
+                               causal, progress)
     records = _records(scores, errors, cases, by_id)
     meta = {
         "skelfix_version": __version__,
@@ -262,7 +287,8 @@ def run_benchmark(
                      "gap_frames": list(gap_frames), "patterns": list(patterns),
                      "modes": list(modes), "reps": reps, "context_s": context_s, "quick": quick,
                      "masks": str(masks) if masks is not None else None,
-                     "blas_threads": blas_threads},
+                     "blas_threads": blas_threads,
+                     "causal_methods": sorted(causal) if "causal" in modes else []},
         "modes_skipped": skipped_modes,
         "data": [{"sequence": s.id, "group": s.group, "frames": s.truth.n_frames,
                   "fps": round(s.fps, 3), "file": Path(s.source).name} for s in seqs],
@@ -280,11 +306,12 @@ _Key = tuple[str, str, str, int, str]
 
 def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMethod],
           modes: Seq[str], context_s: float, detectors: Mapping[str, Any], stream_run: Any,
-          lengths: Mapping[str, Any], progress: Progress | None,
+          lengths: Mapping[str, Any], causal: set[str], progress: Progress | None,
           ) -> tuple[dict[_Key, list[GapScore]], dict[_Key, str]]:
     scores: dict[_Key, list[GapScore]] = {}
     errors: dict[tuple[str, str, str, int, str], str] = {}
-    total = len(cases) * len(meths) * len(modes)
+    runs = [(m, md) for m in meths for md in modes if md == "two-sided" or m.name in causal]
+    total = len(cases) * len(runs)
     done = 0
     for c in cases:
         s = by_id[c.sequence]
@@ -304,38 +331,37 @@ def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMet
             if det is not None:
                 base_counts[k] = _count_flags(det, take_frames(
                     Motion(positions=truth, time=m_in.time, skeleton=m_in.skeleton), gap_sl))
-        for meth in meths:
-            for md in modes:
-                key = (meth.name, s.group, c.pattern, c.gap_frames, md)
-                done += 1
-                if key in errors:
-                    if progress is not None:
-                        progress(done, total)
-                    continue
-                t0 = _time.perf_counter()
-                try:
-                    if md == "two-sided":
-                        out = fill(m_in, method=meth, max_gap_s=None)
-                    else:
-                        assert stream_run is not None
-                        out = stream_run(m_in, lookahead=0, method=meth, max_gap_s=None)
-                except Exception as e:  # a method that crashes is reported, not fatal
-                    errors[key] = f"{type(e).__name__}: {e}"[:300]
-                    if progress is not None:
-                        progress(done, total)
-                    continue
-                dt = _time.perf_counter() - t0
-                sc = score_gap(out.positions, truth, deleted, m_in.time,
-                               parents=m_in.skeleton.parents, bone_lengths_m=lengths[s.id])
-                sc.seconds, sc.n_frames = dt, m_in.n_frames
-                for k, det in detectors.items():
-                    attr = "joint_limit_introduced" if k == "joint_limit" else "collisions_introduced"
-                    if det is not None and base_counts.get(k) is not None:
-                        got = _count_flags(det, take_frames(out, gap_sl))
-                        setattr(sc, attr, None if got is None else got - base_counts[k])
-                scores.setdefault(key, []).append(sc)
+        for meth, md in runs:
+            key = (meth.name, s.group, c.pattern, c.gap_frames, md)
+            done += 1
+            if key in errors:
                 if progress is not None:
                     progress(done, total)
+                continue
+            t0 = _time.perf_counter()
+            try:
+                if md == "two-sided":
+                    out = fill(m_in, method=meth, max_gap_s=None)
+                else:
+                    assert stream_run is not None
+                    out = stream_run(m_in, lookahead=0, method=meth, max_gap_s=None)
+            except Exception as e:  # a method that crashes is reported, not fatal
+                errors[key] = f"{type(e).__name__}: {e}"[:300]
+                if progress is not None:
+                    progress(done, total)
+                continue
+            dt = _time.perf_counter() - t0
+            sc = score_gap(out.positions, truth, deleted, m_in.time,
+                           parents=m_in.skeleton.parents, bone_lengths_m=lengths[s.id])
+            sc.seconds, sc.n_frames = dt, m_in.n_frames
+            for k, det in detectors.items():
+                attr = "joint_limit_introduced" if k == "joint_limit" else "collisions_introduced"
+                if det is not None and base_counts.get(k) is not None:
+                    got = _count_flags(det, take_frames(out, gap_sl))
+                    setattr(sc, attr, None if got is None else got - base_counts[k])
+            scores.setdefault(key, []).append(sc)
+            if progress is not None:
+                progress(done, total)
 
     return scores, errors
 
@@ -346,8 +372,8 @@ def _records(scores: Mapping[_Key, list[GapScore]], errors: Mapping[_Key, str],
     for cc in cases:
         n_seq.setdefault((by_id[cc.sequence].group, cc.pattern, cc.gap_frames), set()).add(cc.sequence)
     records = []
-    for key in sorted(set(scores) | set(errors), key=lambda k: (k[1], k[4], PATTERNS.index(k[2]),
-                                                                k[3], k[0])):
+    for key in sorted(set(scores) | set(errors), key=lambda k: (k[1], MODES.index(k[4]),
+                                                                PATTERNS.index(k[2]), k[3], k[0])):
         meth_name, group, pattern, g, md = key
         rec: dict[str, Any] = {"method": meth_name, "group": group, "pattern": pattern,
                                "gap_frames": g, "gap_s": g / 30.0, "mode": md}

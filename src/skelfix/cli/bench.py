@@ -41,12 +41,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="joint, chain, side, real (default all)")
     p.add_argument("--modes", type=_csv(str), metavar="M,M",
                    help="two-sided, causal (default both when skelfix.stream is available)")
+    p.add_argument("--causal-methods", type=_csv(str), metavar="M,M",
+                   help="methods run in causal mode, or 'all' (default dsra: with look-ahead 0 the "
+                   "stream compensator extrapolates and does not use the fill method)")
     p.add_argument("--groups", type=_csv(str), metavar="G,G", help="only these groups")
-    p.add_argument("--reps", type=int, help="gaps per sequence and setting (default 20)")
+    p.add_argument("--reps", type=int, help="gaps per sequence and setting (default 3; "
+                   "BENCHMARK.md's 20 for a few methods)")
     p.add_argument("--sequences-per-group", type=int, metavar="N",
-                   help="use only the first N recordings of each group")
+                   help="use only the first N recordings of each group (default 4; 0 = all)")
     p.add_argument("--context-s", type=float, metavar="S",
-                   help="seconds kept on each side of a gap in the filled window (default 5)")
+                   help="seconds kept on each side of a gap in the filled window (default 2)")
     p.add_argument("--seed", type=int, default=0, help="placement seed (default 0)")
     p.add_argument("--quick", action="store_true", help="small subset for CI (under a minute)")
     p.add_argument("--save-masks", metavar="FILE", help="write the gap cases to FILE")
@@ -84,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
                   modes=args.modes, reps=args.reps, seed=args.seed, masks=args.masks,
                   save_masks=args.save_masks, quick=args.quick, context_s=args.context_s,
                   sequences_per_group=args.sequences_per_group, groups=args.groups,
+                  causal_methods=args.causal_methods,
                   progress=update)
     if bar is not None:
         with bar:
