@@ -240,3 +240,18 @@ def test_save_cases_requires_known_sequences(tmp_path):
     f = save_cases(cases, tmp_path / "m.json", joints={"s": list(seq.truth.joints)})
     with pytest.raises(ValueError, match="not in the data given"):
         load_cases(f, joints={"other": list(seq.truth.joints)})
+
+
+def test_markdown_bolds_the_best_fully_filled_method_and_gives_ratios():
+    from skelfix.bench import to_markdown
+
+    base = {"group": "azure", "mode": "two-sided", "pattern": "joint", "gap_frames": 6, "n_gaps": 3,
+            "filled_share": 1.0, "p95_mm": 1.0, "bone_err_mm": 1.0, "seconds_per_gap": 0.001}
+    recs = [{**base, "method": "linear", "med_mm": 20.0}, {**base, "method": "spline", "med_mm": 10.0},
+            {**base, "method": "dsra", "med_mm": 5.0},
+            {**base, "method": "static", "med_mm": 1.0, "filled_share": 0.5}]
+    md = to_markdown(recs)
+    row = next(line for line in md.splitlines() if line.startswith("| joint | 6 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    # columns: pattern, gap, n, then baselines first (linear, spline), then ours (dsra, static)
+    assert cells[3:] == ["20.0 (2.00×)", "10.0 (1.00×)", "**5.0 (0.50×)**", "1.0 (50% filled)"]
