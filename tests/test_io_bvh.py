@@ -121,6 +121,40 @@ def test_composition_order_matters_and_end_sites(tmp_path):
     assert read_bvh(p, units="cm").n_joints == 2  # End Sites are not joints by default
 
 
+_OFFSET_BVH = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 5 6 7
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+  JOINT Arm
+  {
+    OFFSET 100 0 0
+    CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+    End Site
+    {
+      OFFSET 0 50 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.04
+10 20 30 0 0 0 1 2 3 0 0 0
+10 20 30 90 0 0 1 2 3 0 0 0
+"""
+
+
+def test_position_channels_replace_offsets_like_bvhio(tmp_path):
+    p = tmp_path / "off.bvh"
+    p.write_text(_OFFSET_BVH)
+    m = read_bvh(p, units="cm")
+    # by hand: root at its channels (not offset + channels); the child at root + R (1, 2, 3)
+    np.testing.assert_allclose(m.positions[:, 0] * 100, [[10, 20, 30], [10, 20, 30]], atol=1e-12)
+    np.testing.assert_allclose(m.positions[:, 1] * 100, [[11, 22, 33], [8, 21, 33]], atol=1e-12)
+    ref = _bvhio_world(p, m.joints) / 100
+    np.testing.assert_allclose(m.positions, ref, atol=1e-6)
+
+
 def test_root_translation_and_rate(tmp_path):
     p = _write(tmp_path, "Zrotation Yrotation Xrotation", ["10 20 30 0 0 0 0 0 0", "11 20 30 0 0 0 0 0 0"])
     m = read_bvh(p, units="cm")

@@ -3,8 +3,9 @@
 Every ``CHANNELS`` line is honoured: any order of ``Xrotation``/``Yrotation``/``Zrotation`` (Euler
 angles in degrees, applied in the listed order, i.e. ``R = R_first @ R_second @ R_third`` acting on
 column vectors, the BVH convention) and position channels on any joint. A joint's local
-translation is its ``OFFSET`` plus its position channels (for the usual root with zero offset this is
-just the root position). World position of a joint = parent world rotation @ local translation +
+translation is its ``OFFSET``, except that a position channel *replaces* the OFFSET component of its
+axis (the reading of Blender, MotionBuilder and bvhio; for the usual root with a zero offset both
+readings agree). World position of a joint = parent world rotation @ local translation +
 parent world position.
 
 Joints: every ``ROOT``/``JOINT`` is a joint, in file order, with its parent; ``End Site`` blocks are
@@ -197,8 +198,8 @@ def forward_kinematics(parents: Sequence[int], offsets: NDArray[np.float64],
         local_r = eye.copy()
         for k, ch in enumerate(channels[j]):
             v = values[j][:, k]
-            if ch.endswith("position"):
-                local_t[:, "XYZ".index(ch[0])] += v
+            if ch.endswith("position"):  # a position channel replaces that OFFSET component
+                local_t[:, "XYZ".index(ch[0])] = v
             else:
                 local_r = local_r @ _axis_rot(ch[0], np.deg2rad(v))
         p = parents[j]
