@@ -38,8 +38,8 @@ class Gap:
 def gaps(fillable: NDArray[np.bool_], /) -> list[Gap]:
     """Every gap in a ``(n_frames, n_joints)`` mask, joint by joint, in time order."""
     out = []
-    for j in range(fillable.shape[1]):
-        out.extend(Gap(j, a, b) for a, b in runs(fillable[:, j]))
+    for j in np.flatnonzero(fillable.any(axis=0)):   # joints with no gap cost nothing
+        out.extend(Gap(int(j), a, b) for a, b in runs(fillable[:, j]))
     return out
 
 

@@ -47,6 +47,7 @@ _OUT_KEEP = 9
 # rows of the bone-length ring (the online calibration), and how often it is refreshed
 _BL_ROWS = 256
 _BL_EVERY = 4
+_BL_REFRESH = 16
 # the ramp from an extrapolation into the window fill eases in with weight w**2 (w linear in frames
 # left to the joint's return): measured on real Azure gaps, it is more accurate than a linear ramp
 _RAMP_POW = 2
@@ -84,6 +85,13 @@ class StreamFrame:
     confidence: NDArray[np.float64] | None = None
 
 
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cross product over the last axis (np.cross is slow on tiny arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def _rotate(u: NDArray[np.float64], rotvec: NDArray[np.float64]) -> NDArray[np.float64]:
     """Rodrigues rotation of the vector ``u`` by the rotation vector ``rotvec``."""
     theta = float(np.sqrt(rotvec @ rotvec))
@@ -91,17 +99,55 @@ def _rotate(u: NDArray[np.float64], rotvec: NDArray[np.float64]) -> NDArray[np.f
         return u
     k = rotvec / theta
     c, s = np.cos(theta), np.sin(theta)
-    return u * c + np.cross(k, u) * s + k * float(k @ u) * (1.0 - c)
+    return u * c + _cross(k, u) * s + k * float(k @ u) * (1.0 - c)
 
 
-def _rotvec_between(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rotation vector taking unit vector ``a`` to unit vector ``b`` (shortest arc)."""
-    cr = np.cross(a, b)
-    s = float(np.sqrt(cr @ cr))
-    c = float(a @ b)
-    if s < 1e-12:
-        return np.zeros(3)
-    return cr / s * float(np.arctan2(s, c))
+def _rotvecs_from(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(m, 3)`` rotation vectors taking unit vector ``a`` to each unit row of ``b`` (shortest arc)."""
+    cr = _cross(a[None, :], b)
+    s = np.sqrt(np.einsum("ij,ij->i", cr, cr))
+    c = b @ a
+    scale = np.where(s > 1e-12, np.arctan2(s, c) / np.where(s > 1e-12, s, 1.0), 0.0)
+    return cr * scale[:, None]
+
+
+def _fillable(missing: NDArray[np.bool_], time: NDArray[np.float64], max_gap_s: float | None) -> NDArray[np.bool_]:
+    """:func:`skelfix.filling.fillable_mask` of a ``missing`` mask, vectorised over joints.
+
+    Same rule, same result (tested against it): runs of missing frames with a present sample on
+    both sides whose duration (time between the bounding samples minus the median frame period)
+    is at most ``max_gap_s``.
+    """
+    n = missing.shape[0]
+    out = np.zeros_like(missing)
+    if n < 3:
+        return out
+    # joints with a gap that is not the whole window (only those can hold a fillable run)
+    cols = np.flatnonzero(missing.any(axis=0) & ~missing.all(axis=0))
+    if not cols.size:
+        return out
+    m = missing[:, cols].T.astype(np.int8)              # (joints, frames): nonzero sorts by joint
+    pad = np.zeros((m.shape[0], 1), dtype=np.int8)
+    d = np.diff(np.concatenate((pad, m, pad), axis=1), axis=1)
+    js, starts = np.nonzero(d == 1)
+    _, stops = np.nonzero(d == -1)
+    inner = (starts > 0) & (stops < n)
+    js, starts, stops = cols[js[inner]], starts[inner], stops[inner]
+    if max_gap_s is not None and js.size:
+        dt = _median(np.diff(time))
+        dur = time[stops] - time[starts - 1] - dt
+        ok = dur <= max_gap_s + 1e-9
+        js, starts, stops = js[ok], starts[ok], stops[ok]
+    for j, a, b in zip(js.tolist(), starts.tolist(), stops.tolist(), strict=True):
+        out[a:b, j] = True
+    return out
+
+
+def _median(x: NDArray[np.float64]) -> float:
+    """``float(np.median(x))`` of a 1-D array, without np.median's overhead (same value)."""
+    s = np.sort(x)
+    k = s.size
+    return float(s[k // 2]) if k % 2 else float((s[k // 2 - 1] + s[k // 2]) / 2)
 
 
 class _Body:
@@ -138,16 +184,23 @@ class _Body:
         self.bl_cache = (np.array(bone_lengths, dtype=np.float64) if bone_lengths is not None
                          else np.full(j, np.nan))
         self.bl_dirty = False
+        self.bl_at = 0
 
     def bone_lengths(self) -> NDArray[np.float64]:
-        if self.bl_dirty:
+        # the median over the ring is refreshed every _BL_REFRESH new rows (or while it is empty)
+        if self.bl_dirty and (self.bl_n - self.bl_at >= _BL_REFRESH or not np.isfinite(self.bl_cache).any()):
             rows = self.bl_ring[: min(self.bl_n, _BL_ROWS)]
             have = np.isfinite(rows).any(axis=0)
             if have.any():
                 est = self.bl_cache.copy()
-                est[have] = np.nanmedian(rows[:, have], axis=0)
+                sub = np.sort(rows[:, have], axis=0)            # NaN sort last
+                cnt = np.isfinite(sub).sum(axis=0)
+                lo, hi = (cnt - 1) // 2, cnt // 2
+                cols = np.arange(sub.shape[1])
+                est[have] = 0.5 * (sub[lo, cols] + sub[hi, cols])
                 self.bl_cache = est
             self.bl_dirty = False
+            self.bl_at = self.bl_n
         return self.bl_cache
 
 
@@ -440,8 +493,6 @@ class Compensator:
 
     def _emit_slow(self, body: Any, s: _Body, e: int, last: int, t: float,
                    conf: NDArray[np.float64] | None) -> StreamFrame:
-        from ..filling import fillable_mask
-
         i = e % s.cap
         obs_e = s.obs[i].copy()
         pos = s.pos[i].copy()
@@ -458,7 +509,7 @@ class Compensator:
             if cand.any():
                 pw = s.pos[idx]
                 tw = s.time[idx]
-                fillable = fillable_mask(pw, tw, max_gap_s=self.max_gap_s)
+                fillable = _fillable(~ow, tw, self.max_gap_s)
                 if fillable[k].any():
                     est = np.asarray(self.method.fill_array(np.array(pw, copy=True), tw,
                                                             fillable=fillable, skeleton=self.skeleton),
@@ -555,7 +606,7 @@ class Compensator:
             s.ex_len[j] = bl if np.isfinite(bl) else n[-1]
             rows = np.flatnonzero(ok[:-1])
             if rows.size:
-                y = np.stack([_rotvec_between(u[-1], u[r]) for r in rows])
+                y = _rotvecs_from(u[-1], u[rows])
                 self._fit(s, j, times[rows] - times[-1], y)
         else:
             s.ex_mode[j] = 2
