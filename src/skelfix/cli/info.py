@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
 from typing import Any
 
 HELP = "show format, skeleton, bodies, frames, rate and missing/low-confidence shares of a file"
@@ -61,8 +63,11 @@ def run(args: argparse.Namespace) -> int:
     opts = {} if args.fps is None else {"fps": args.fps}
     motions = read(args.file, format=args.format, **opts)
     s = summarize(motions)
-    if args.json:
-        print(json.dumps(s))
-    else:
-        print(_table(s))
+    text = json.dumps(s) if args.json else _table(s)
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:  # `skelfix info F | head`: the reader stopped early, which is fine
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
     return 0
