@@ -6,9 +6,9 @@
 from __future__ import annotations
 
 import pytest
-from conftest import shared
 
 import skelfix
+from conftest import shared
 
 pytestmark = pytest.mark.slow
 
