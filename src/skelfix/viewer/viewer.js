@@ -33,17 +33,21 @@
   const frameHasFill = new Uint8Array(N);
   for (const t of takes) for (const s of t.filled) for (let f = s[1]; f < s[2]; f++) frameHasFill[f] = 1;
 
-  // scene centre and size from the first take
-  let cx = 0, cy = 0, cz = 0, cnt = 0, span = 1;
+  // scene centre and size from the first take: medians and the 2-98 % range, so a few wild
+  // tracker samples do not shrink the figure
+  let cx = 0, cy = 0, cz = 0, span = 1000;
   {
-    const p = takes[0].pos, lo = [1e9, 1e9, 1e9], hi = [-1e9, -1e9, -1e9];
-    for (let i = 0; i < p.length; i += 3) {
-      if (p[i] === null) continue;
-      cx += p[i]; cy += p[i + 1]; cz += p[i + 2]; cnt++;
-      for (let k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], p[i + k]); hi[k] = Math.max(hi[k], p[i + k]); }
+    const p = takes[0].pos, ax = [[], [], []];
+    for (let i = 0; i < p.length; i += 3) if (p[i] !== null) for (let k = 0; k < 3; k++) ax[k].push(p[i + k]);
+    if (ax[0].length) {
+      const q = ax.map((a) => Float64Array.from(a).sort());
+      const at = (a, f) => a[Math.min(a.length - 1, Math.floor(f * a.length))];
+      [cx, cy, cz] = q.map((a) => at(a, 0.5));
+      span = Math.max(500, ...q.map((a) => at(a, 0.98) - at(a, 0.02)));
+      state.floor = at(q[1], 0.01);
+    } else {
+      state.floor = 0;
     }
-    if (cnt) { cx /= cnt; cy /= cnt; cz /= cnt; span = Math.max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], 500); }
-    state.floor = cnt ? lo[1] : 0;
   }
   state.dist = span * 1.7;
 
@@ -72,7 +76,7 @@
     const y2 = cp * y - sp * z1, z2 = sp * y + cp * z1;
     const depth = state.dist - z2;
     if (depth < 1) return null;
-    const f = Math.min(w, h) * 1.3;
+    const f = Math.min(w, h) * 1.6;
     return [w / 2 + f * x1 / depth, h / 2 - f * y2 / depth, depth];
   }
 
