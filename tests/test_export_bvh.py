@@ -82,12 +82,6 @@ def test_our_reader_and_bvhio_agree_on_a_calibrated_export(tmp_path):
     assert np.abs(np.asarray(back.positions)[:, idx] - bvhio_positions(out, m.joints)).max() < 1e-3
 
 
-@pytest.mark.xfail(
-    reason="skelfix.io.bvh adds OFFSET to position channels; Blender, bvhio and MotionBuilder replace "
-    "the OFFSET with them (the exact export writes per-joint position channels). Passes once the "
-    "reader follows the replace reading.",
-    strict=False,
-)
 def test_bvh_round_trip_through_our_reader_within_1mm(tmp_path):
     _need_our_reader()
     m = repaired("azure_kinect", "sevivi", "squatting.csv.gz")
@@ -250,3 +244,22 @@ def test_several_bodies_give_one_file_each(tmp_path):
     out = write_bvh([a, b], tmp_path / "two.bvh")
     assert [p.name for p in out] == ["two.body3.bvh", "two.body7.bvh"]
     assert all(p.read_text().startswith("HIERARCHY") for p in out)
+
+
+def test_the_io_registry_writes_bvh_through_write_bvh(tmp_path):
+    m = arm_motion([0.0, 10.0, 20.0])
+    skelfix.write(m, tmp_path / "a.bvh", rotation_order="ZYX")
+    write_bvh(m, tmp_path / "b.bvh", rotation_order="ZYX")
+    assert (tmp_path / "a.bvh").read_text() == (tmp_path / "b.bvh").read_text()
+
+
+def test_one_frame_and_an_unseen_joint(tmp_path):
+    m = skelfix.read(shared("azure_kinect", "sevivi", "squatting.csv.gz"))
+    one = write_bvh(skelfix.take_frames(m, slice(0, 1)), tmp_path / "one.bvh")[0].read_text()
+    assert "Frames: 1" in one
+    pos = np.array(m.positions)
+    pos[:, m.skeleton.index("HANDTIP_LEFT")] = np.nan
+    text = write_bvh(m.replace(positions=pos), tmp_path / "gap.bvh")[0].read_text()
+    assert "nan" not in text.lower()
+    got = bvhio_positions(tmp_path / "gap.bvh", m.joints)
+    assert np.isfinite(got).all()

@@ -187,3 +187,21 @@ def test_khronos_validator_finds_no_errors(tmp_path, squat, name, options):
         issues = rep["issues"]
         assert issues["numErrors"] == 0, issues["messages"][:5]
         assert issues["numWarnings"] == 0, issues["messages"][:5]
+
+
+@pytest.mark.parametrize("case", ["one_frame", "joint_never_seen_and_leading_nan"])
+def test_edge_cases_validate(tmp_path, squat, case):
+    if case == "one_frame":
+        m = skelfix.take_frames(squat, slice(0, 1))
+    else:
+        pos = np.array(squat.positions)
+        pos[:, squat.skeleton.index("HANDTIP_LEFT")] = np.nan
+        pos[:40] = np.nan
+        m = squat.replace(positions=pos)
+    p = tmp_path / f"{case}.glb"
+    skelfix.write(m, p)
+    doc, blob = read_glb(p)
+    for acc in doc["accessors"]:
+        assert np.isfinite(accessor(doc, blob, doc["accessors"].index(acc))).all()
+    (rep,) = validate([p])
+    assert rep["issues"]["numErrors"] == 0 and rep["issues"]["numWarnings"] == 0
