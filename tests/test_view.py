@@ -6,7 +6,6 @@ import io
 import json
 import re
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -138,7 +137,7 @@ def browser_page(take, tmp_path_factory):
     requests: list[str] = []
     with sync_api.sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(
-            tempfile.mkdtemp(prefix="skelfix-chromium-"), executable_path=CHROMIUM, args=ARGS,
+            str(tmp_path_factory.mktemp("chromium-profile")), executable_path=CHROMIUM, args=ARGS,
             headless=True, viewport={"width": 1400, "height": 1000})
         page = ctx.new_page()
         page.on("console", lambda m: events.append((m.type, m.text)))
