@@ -222,16 +222,16 @@ def simulate_cases(
         for pi, pattern in enumerate(PATTERNS):
             if pattern not in patterns:
                 continue
+            pool: list[tuple[NDArray[np.int64], NDArray[np.bool_]]] = []
+            sets: list[NDArray[np.int64]] = []
             if pattern == "real":
-                pool = []
                 for t in templates:
-                    cols = [sk.index(j) for j in t.joints if _has(sk, j)]
+                    idx = [sk.index(j) for j in t.joints if _has(sk, j)]
                     keep = [k for k, j in enumerate(t.joints) if _has(sk, j)]
-                    if cols:
-                        pool.append((np.array(cols), t.mask[:, keep]))
-                sets = None
+                    if idx:
+                        pool.append((np.array(idx, dtype=np.int64), t.mask[:, keep]))
             else:
-                sets = [np.array(s) for s in candidate_sets(sk, pattern)]
+                sets = [np.array(s, dtype=np.int64) for s in candidate_sets(sk, pattern)]
             for g in gap_frames:
                 L = frames_at(int(g), fps)
                 lo, hi = max(edge, ctx), n - max(edge, ctx) - L
@@ -249,13 +249,14 @@ def simulate_cases(
                     if made == reps:
                         break
                     start = int(rng.integers(lo, hi + 1))
+                    cols: NDArray[np.int64]
                     if pattern == "real":
                         cols, sub = cand[int(rng.integers(len(cand)))]
                         used = sub.any(axis=0)
                         cols, sub = cols[used], sub[:, used]
                     else:
                         cols = sets[int(rng.integers(len(sets)))]
-                        sub = np.ones((L, cols.size), dtype=bool)
+                        sub = np.ones((L, cols.size), dtype=np.bool_)
                     if not _window_ok(csum, cols, start - ctx, start + L + ctx):
                         continue
                     mask = np.zeros((L, nj), dtype=bool)
@@ -282,7 +283,7 @@ def save_cases(cases: Sequence[GapCase], path: str | os.PathLike[str], /, *,
         rows.append({
             "sequence": c.sequence, "pattern": c.pattern, "gap_frames": c.gap_frames,
             "rep": c.rep, "start": c.start, "length": c.length,
-            "joints": [names[k] for k in cols],
+            "joints": [names[int(k)] for k in cols],
             "mask": ["".join("1" if v else "0" for v in c.mask[:, k]) for k in cols],
         })
     doc = {"format": _FORMAT, "version": 1, "seed": seed, "cases": rows}

@@ -62,14 +62,14 @@ def _table(rows: Sequence[Mapping[str, Any]], methods: Sequence[str], key: str, 
         n = max((by_m[m].get("n_gaps") or 0) for m in by_m)
         out = []
         for m in methods:
-            r = by_m.get(m)
-            v = None if r is None else r.get(key)
-            if r is not None and r.get("error"):
+            rm = by_m.get(m)
+            v = None if rm is None else rm.get(key)
+            if rm is not None and rm.get("error"):
                 out.append("error")
                 continue
             txt = _fmt(v, nd)
-            if v is not None and r is not None and (r.get("filled_share") or 0) < 0.999:
-                txt += f" ({100 * (r.get('filled_share') or 0):.0f}% filled)"
+            if v is not None and rm is not None and (rm.get("filled_share") or 0) < 0.999:
+                txt += f" ({100 * (rm.get('filled_share') or 0):.0f}% filled)"
             elif ratios and v is not None and best_base:
                 txt += f" ({v / best_base:.2f}×)"
             if m == best:

@@ -326,7 +326,7 @@ def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMet
         m_in = Motion(positions=inp, time=s.truth.time[a:b], skeleton=s.truth.skeleton,
                       meta=s.truth.meta)
         gap_sl = slice(c.start - a, c.stop - a)
-        base_counts = {}
+        base_counts: dict[str, int | None] = {}
         for k, det in detectors.items():
             if det is not None:
                 base_counts[k] = _count_flags(det, take_frames(
@@ -356,9 +356,10 @@ def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMet
             sc.seconds, sc.n_frames = dt, m_in.n_frames
             for k, det in detectors.items():
                 attr = "joint_limit_introduced" if k == "joint_limit" else "collisions_introduced"
-                if det is not None and base_counts.get(k) is not None:
+                base = base_counts.get(k)
+                if det is not None and base is not None:
                     got = _count_flags(det, take_frames(out, gap_sl))
-                    setattr(sc, attr, None if got is None else got - base_counts[k])
+                    setattr(sc, attr, None if got is None else got - base)
             scores.setdefault(key, []).append(sc)
             if progress is not None:
                 progress(done, total)

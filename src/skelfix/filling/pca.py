@@ -142,9 +142,9 @@ class PCA(FillMethod):
             scale = np.sqrt(max(N.shape[0] - 1, 1))
             _, s1, v1 = np.linalg.svd(Nn / scale, full_matrices=False)
             _, s2, v2 = np.linalg.svd(Nzn / scale, full_matrices=False)
-            k = max(_n_components(s1, self.min_cum_sv), _n_components(s2, self.min_cum_sv))
-            k = min(k, v1.shape[0], v2.shape[0])
-            P, Pz = v1[:k].T, v2[:k].T
+            n_pc = max(_n_components(s1, self.min_cum_sv), _n_components(s2, self.min_cum_sv))
+            n_pc = min(n_pc, v1.shape[0], v2.shape[0])
+            P, Pz = v1[:n_pc].T, v2[:n_pc].T
             rec = Mn @ Pz @ (P.T @ Pz) @ P.T
             rec = mu + rec * sd / w3
             est = rec[:, icols] + mean_traj[want]
