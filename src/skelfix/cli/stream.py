@@ -4,9 +4,10 @@ Every frame is repaired with only what a live compensator knows when it emits it
 --lookahead K frames ahead (K=0: purely causal, missing joints are extrapolated). A file is
 replayed at its real rate (its time stamps) unless --as-fast-as-possible. Printed: the number of
 frames and bodies, the processing time per frame (all bodies of one time stamp; median, 99th
-percentile, max, in ms; the algorithmic delay of K frames comes on top), and the accuracy of the
-online fill against the offline fill of the whole recording (same method; on the samples both
-filled: mean, 95th percentile and max distance in mm).
+percentile, max, in ms, wall clock and CPU time of the process; the algorithmic delay of K frames
+comes on top; the machine's load average is shown as other work inflates the wall figures), and the
+accuracy of the online fill against the offline fill of the whole recording (same method; on the
+samples both filled: mean, 95th percentile and max distance in mm).
 
 Input: any recording skelfix reads, or JSON lines (a .jsonl file, or - for stdin) with one object
 per body and frame, positions in metres, null for a missing joint:
@@ -32,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Iterable, Iterator
@@ -209,6 +211,7 @@ def run(args: argparse.Namespace) -> int:
         inputs: list[Any] = []
         outputs: list[Any] = []
         lat: list[float] = []
+        cpu: list[float] = []
         times: list[float] = []
         n_in = 0
         bodies: set[Any] = set()
@@ -235,10 +238,11 @@ def run(args: argparse.Namespace) -> int:
                 if wait > 0:
                     time.sleep(wait)
             ready: list[Any] = []
-            c0 = time.perf_counter()
+            c0, u0 = time.perf_counter(), time.thread_time()
             for f in group:
                 ready.extend(comp.push(f.positions, f.confidence, t=f.t, body=f.body))
             lat.append(time.perf_counter() - c0)
+            cpu.append(time.thread_time() - u0)
             times.append(t)
             n_in += 1
             for f in group:
@@ -253,6 +257,7 @@ def run(args: argparse.Namespace) -> int:
             outs = frames_to_motions(outputs, skeleton=skeleton, meta=meta)
             write(outs[0] if len(outs) == 1 else outs, args.output)
     lat_ms = np.array(lat) * 1000
+    cpu_ms = np.array(cpu) * 1000
     if not fps and len(times) > 1:
         fps = 1.0 / float(np.median(np.diff(times)))
     s: dict[str, Any] = {
@@ -265,6 +270,8 @@ def run(args: argparse.Namespace) -> int:
         "method": comp.method.name,
         "realtime": realtime,
         "latency_ms": {"median": _pct(lat_ms, 50), "p99": _pct(lat_ms, 99), "max": float(lat_ms.max())},
+        "cpu_ms": {"median": _pct(cpu_ms, 50), "p99": _pct(cpu_ms, 99), "max": float(cpu_ms.max())},
+        "load_average": _load(),
         "fill_calls": comp.stats["fill_calls"],
         "frames_fast_path": comp.stats["fast"],
         "frames_extrapolated": comp.stats["extrapolated"],
@@ -279,8 +286,16 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load() -> float | None:
+    """The machine's 1-minute load average (other work competes with the stream), if known."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
+
+
 def _text(s: dict[str, Any]) -> str:
-    la = s["latency_ms"]
+    la, cp = s["latency_ms"], s["cpu_ms"]
     delay = "" if s["delay_ms"] is None else f" (+{s['delay_ms']:.0f} ms look-ahead delay)"
     lines = [
         f"stream     {s['input']}: {s['frames']} frames, {s['bodies']} bodies x {s['joints']} joints, "
@@ -288,6 +303,8 @@ def _text(s: dict[str, Any]) -> str:
         + ("" if s["realtime"] else ", as fast as possible"),
         f"latency    median {la['median']:.3f} ms, p99 {la['p99']:.3f} ms, max {la['max']:.3f} ms per frame"
         + delay,
+        f"cpu        median {cp['median']:.3f} ms, p99 {cp['p99']:.3f} ms, max {cp['max']:.3f} ms per frame"
+        + ("" if s["load_average"] is None else f" (machine load average {s['load_average']})"),
         f"work       {s['fill_calls']} fill calls, {s['frames_extrapolated']} body-frames extrapolated, "
         f"{s['frames_fast_path']} passed straight through",
     ]

@@ -29,6 +29,7 @@ flushed and dropped after ``leave_after_s``.
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
@@ -48,6 +49,9 @@ _OUT_KEEP = 9
 _BL_ROWS = 256
 _BL_EVERY = 4
 _BL_REFRESH = 16
+# registered fill methods that fill each joint from that joint's own samples only (per-coordinate
+# interpolation): for these the window fill is asked only for the joints missing in the emitted frame
+_PER_JOINT_METHODS = frozenset({"linear", "pchip", "spline"})
 # the ramp from an extrapolation into the window fill eases in with weight w**2 (w linear in frames
 # left to the joint's return): measured on real Azure gaps, it is more accurate than a linear ramp
 _RAMP_POW = 2
@@ -93,13 +97,18 @@ def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
 
 
 def _rotate(u: NDArray[np.float64], rotvec: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rodrigues rotation of the vector ``u`` by the rotation vector ``rotvec``."""
-    theta = float(np.sqrt(rotvec @ rotvec))
+    """Rodrigues rotation of the vector ``u`` by the rotation vector ``rotvec`` (scalar math: fast)."""
+    kx, ky, kz = rotvec.tolist()
+    theta = math.sqrt(kx * kx + ky * ky + kz * kz)
     if theta < 1e-12:
         return u
-    k = rotvec / theta
-    c, s = np.cos(theta), np.sin(theta)
-    return u * c + _cross(k, u) * s + k * float(k @ u) * (1.0 - c)
+    kx, ky, kz = kx / theta, ky / theta, kz / theta
+    ux, uy, uz = u.tolist()
+    c, s = math.cos(theta), math.sin(theta)
+    kd = (kx * ux + ky * uy + kz * uz) * (1.0 - c)
+    return np.array((ux * c + (ky * uz - kz * uy) * s + kx * kd,
+                     uy * c + (kz * ux - kx * uz) * s + ky * kd,
+                     uz * c + (kx * uy - ky * ux) * s + kz * kd))
 
 
 def _rotvecs_from(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -166,6 +175,7 @@ class _Body:
         # the last emitted frames (newest last), for the dynamic model
         self.out_pos = np.full((_OUT_KEEP, j, 3), np.nan)
         self.out_time = np.full(_OUT_KEEP, np.nan)
+        self.out_head = 0      # ring index of the next emitted frame
         # extrapolation state per joint
         self.ex_active = np.zeros(j, dtype=bool)
         self.ex_mode = np.zeros(j, dtype=np.int8)   # 0 none, 1 bone rotation, 2 own position
@@ -313,6 +323,7 @@ class Compensator:
         self.lookahead = int(lookahead)
         self.history = int(history)
         self.method = get_method(method, **params)
+        self._per_joint = self.method.name in _PER_JOINT_METHODS
         self.max_gap_s = None if max_gap_s is None else float(max_gap_s)
         self.min_confidence = None if min_confidence is None else float(min_confidence)
         self.damping_s = None if damping_s is None else float(damping_s)
@@ -336,7 +347,7 @@ class Compensator:
         self._parents = np.array(skeleton.parents)
         self._child = np.array([c for c, p in enumerate(skeleton.parents) if p >= 0], dtype=int)
         self._par = self._parents[self._child]
-        self._order = skeleton.order
+        self._order = np.array(skeleton.order, dtype=np.int64)
         #: counters: frames pushed, frames emitted, frames that needed the fill method
         self.stats = {"pushed": 0, "emitted": 0, "fast": 0, "fill_calls": 0, "extrapolated": 0}
 
@@ -461,10 +472,10 @@ class Compensator:
         s.n_in += 1
 
     def _push_out(self, s: _Body, pos: NDArray[np.float64], t: float) -> None:
-        s.out_pos[:-1] = s.out_pos[1:]
-        s.out_time[:-1] = s.out_time[1:]
-        s.out_pos[-1] = pos
-        s.out_time[-1] = t
+        h = s.out_head
+        s.out_pos[h] = pos
+        s.out_time[h] = t
+        s.out_head = (h + 1) % _OUT_KEEP
 
     def _emit(self, body: Any, s: _Body, e: int, last: int) -> StreamFrame:
         cap = s.cap
@@ -509,7 +520,13 @@ class Compensator:
             if cand.any():
                 pw = s.pos[idx]
                 tw = s.time[idx]
-                fillable = _fillable(~ow, tw, self.max_gap_s)
+                if self._per_joint:
+                    # each joint is filled from its own samples only: the rows of the joints not
+                    # missing at e cannot change frame e's result, so only those are asked for
+                    fillable = np.zeros_like(ow)
+                    fillable[:, cand] = _fillable(~ow[:, cand], tw, self.max_gap_s)
+                else:
+                    fillable = _fillable(~ow, tw, self.max_gap_s)
                 if fillable[k].any():
                     est = np.asarray(self.method.fill_array(np.array(pw, copy=True), tw,
                                                             fillable=fillable, skeleton=self.skeleton),
@@ -523,7 +540,8 @@ class Compensator:
         # joints whose post-return blend is running: observed now, offset fading out
         blending = s.blend_left > 0
         # resolve joints parents-first so extrapolated children hang from repaired parents
-        for j in self._order:
+        todo = missing | s.ex_active | blending | (s.ramp_first >= 0)
+        for j in self._order[todo[self._order]].tolist():
             if obs_e[j]:
                 if s.ex_active[j]:
                     # the joint returned while still extrapolating: blend the offset out
@@ -583,8 +601,9 @@ class Compensator:
         acceleration, estimated over several frames so tracker jitter does not dominate.
         """
         nf = self.fit_frames
-        hist = s.out_pos[-nf:, j]
-        times = s.out_time[-nf:]
+        ring = (s.out_head + np.arange(_OUT_KEEP - nf, _OUT_KEEP)) % _OUT_KEEP   # oldest .. newest
+        hist = s.out_pos[ring, j]
+        times = s.out_time[ring]
         okj = np.isfinite(hist[:, 0]) & np.isfinite(times)
         if not okj[-1]:
             return False        # not known in the previous frame: nothing to continue from
@@ -592,8 +611,8 @@ class Compensator:
         s.ex_t0[j] = times[-1]
         s.ex_vel[j] = 0.0
         s.ex_acc[j] = 0.0
-        if p >= 0 and np.isfinite(s.out_pos[-1, p, 0]):
-            par = s.out_pos[-nf:, p]
+        if p >= 0 and np.isfinite(s.out_pos[ring[-1], p, 0]):
+            par = s.out_pos[ring, p]
             d = hist - par
             n = np.sqrt(np.einsum("ij,ij->i", d, d))
             ok = okj & np.isfinite(par[:, 0]) & (n > 1e-9)
