@@ -161,7 +161,7 @@ CASES: list[tuple[str, str, Callable[[], bytes], str]] = [
     ("kinect v1 joint with 2 numbers", "k1.csv", _precog_bad_joint,
      r"k1\.csv, line 6, field 4: joint Head has 2 numbers"),
     ("keraal short row", "k.txt", _keraal_short_row, r"k\.txt, line 9: 100 values where line 1 has 175"),
-    ("unknown suffix", "data.xyz", lambda: b"1 2 3\n", r"data\.xyz: unknown file type '\.xyz'; use one of"),
+    ("unknown suffix", "data.xyz", lambda: b"1 2 3\n", r"data\.xyz: unknown file type '\.xyz'; skelfix can read \.bvh"),
     ("text but no layout", "notes.txt", lambda: b"hello world\nthis is not a recording\n",
      r"notes\.txt, line 1: 2 values per line; KERAAL Kinect files have 175"),
 ]

@@ -59,7 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
             description=(mod.__doc__ or "").strip(),
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
-        sp.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+        sp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show full tracebacks on errors")
         mod.add_arguments(sp)  # type: ignore[attr-defined]
         sp.set_defaults(_run=mod.run)  # type: ignore[attr-defined]
     return p

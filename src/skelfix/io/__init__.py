@@ -120,10 +120,12 @@ def detect_format(path: str | os.PathLike[str], /, *, for_writing: bool = False)
     cands = [s for s in _REGISTRY.values() if suf in s.suffixes
              and (s.writer if for_writing else s.reader) is not None]
     if not cands:
-        known = sorted({x for s in _REGISTRY.values() for x in s.suffixes})
+        known = sorted({x for s in _REGISTRY.values() for x in s.suffixes
+                        if (s.writer if for_writing else s.reader) is not None})
+        what = "write" if for_writing else "read"
         raise FileFormatError(
             p, f"unknown file type {suf or '(no suffix)'!r}",
-            fix=f"use one of {', '.join(known)} or pass format=... (see 'skelfix convert --help')",
+            fix=f"skelfix can {what} {', '.join(known)}; rename the file or pass format=...",
         )
     if for_writing or len(cands) == 1:
         cands.sort(key=lambda s: -s.priority)
