@@ -167,8 +167,30 @@ def test_press_equals_explicit_leave_one_out(rng):
 def test_dsra_on_constant_angular_velocity(choose, atol):
     t = np.arange(120) / FPS
     m = _motion(_arm(0.1 + 2.0 * t))
-    out = fill(_cut(m, slice(50, 62), [2]), method="dsra", max_gap_s=None, choose=choose)
+    out = fill(_cut(m, slice(50, 62), [2]), method="dsra", max_gap_s=None, choose=choose,
+               short_max_frames=0)
     np.testing.assert_allclose(out.positions[50:62, 2], m.positions[50:62, 2], atol=atol)
+
+
+@pytest.mark.parametrize(
+    ("gap", "select", "atol"),
+    [
+        # the short-gap path: a cubic Hermite curve with finite-difference edge velocities, close
+        # to the circular arc but not on it (bone length is kept exactly)
+        (slice(50, 53), True, 2e-5),
+        (slice(50, 62), True, 2e-3),
+        (slice(50, 62), False, 2e-3),
+    ],
+)
+def test_dsra_short_gap_path_close_on_turning_limb(gap, select, atol):
+    t = np.arange(120) / FPS
+    m = _motion(_arm(0.1 + 2.0 * t))
+    out = fill(_cut(m, gap, [2]), method="dsra", max_gap_s=None, short_select=select)
+    np.testing.assert_allclose(out.positions[gap, 2], m.positions[gap, 2], atol=atol)
+    bl = np.linalg.norm(out.positions[gap, 2] - out.positions[gap, 1], axis=1)
+    if not select:  # the fixed default mix includes the per-coordinate curve (off the sphere)
+        return
+    np.testing.assert_allclose(bl, 0.25, atol=5e-3)
 
 
 def test_pseudo_gaps_sit_beside_the_gap_on_known_frames():
@@ -203,8 +225,12 @@ def test_chain_rebuilt_root_outward(method):
         pos[:, k, 0] = r * np.cos(th + off)
         pos[:, k, 1] = r * np.sin(th + off)
     m = _motion(pos, CHAIN)
-    out = fill(_cut(m, slice(40, 52), [1, 2, 3]), method=method, max_gap_s=None)
+    kw = {"short_max_frames": 0} if method == "dsra" else {}  # the per-gap path (exact here)
+    out = fill(_cut(m, slice(40, 52), [1, 2, 3]), method=method, max_gap_s=None, **kw)
     np.testing.assert_allclose(out.positions[40:52], m.positions[40:52], atol=1e-6)
+    if method == "dsra":  # the short-gap path: close, with exact bone lengths down the chain
+        out = fill(_cut(m, slice(40, 52), [1, 2, 3]), method="dsra", max_gap_s=None)
+        np.testing.assert_allclose(out.positions[40:52], m.positions[40:52], atol=5e-3)
 
 
 @pytest.mark.parametrize("method", ["static", "dynamic", "dsra"])
@@ -268,6 +294,9 @@ def test_components_keys_shapes_and_nan_outside_fillable():
         (DSRA, {"context_frames": 1}, "'context_frames' parameter of dsra"),
         (DSRA, {"choose": "magic"}, "'choose' parameter of dsra"),
         (DSRA, {"length": "median"}, "'length' parameter of dsra"),
+        (DSRA, {"candidates": ("static", "oracle")}, "'candidates' parameter of dsra"),
+        (DSRA, {"short_world_weight": 2.0}, "'short_world_weight' parameter of dsra"),
+        (DSRA, {"extra_frames": ("body",)}, "'extra_frames' parameter of dsra"),
     ],
 )
 def test_bad_parameters_are_rejected(cls, kwargs, match):

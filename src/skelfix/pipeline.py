@@ -156,7 +156,8 @@ def repair(
         Which problems to mask: ``None`` = :data:`DEFAULT_REASONS`, ``"all"``, a comma-separated
         string or a list of reason names (see :data:`skelfix.flags.REASONS`).
     constrain
-        Restore calibrated bone lengths in the filled samples (:func:`skelfix.constrain.bone_lengths`).
+        Restore calibrated bone lengths in the filled samples (:func:`skelfix.constrain.bone_lengths`),
+        after filling and, when smoothing, once more after smoothing.
     smooth_only_filled
         Smoothing changes only filled samples (default). False smooths observed samples too.
     restore_unfilled
@@ -218,6 +219,11 @@ def repair(
         out = _smooth(out, method=smooth, only_filled=smooth_only_filled,
                       **dict(smooth_params or {}))
         smooth_name = out.history[-1]["params"]["method"]
+        if constrain and wrote.any():
+            # smoothing moves filled samples off their lengths again: project once more
+            from .constrain import bone_lengths
+
+            out = bone_lengths(out)
     left = masked & ~wrote
     if restore_unfilled and left.any():
         pos = np.where(left[..., None], motion.positions, out.positions)

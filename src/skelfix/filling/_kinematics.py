@@ -184,6 +184,14 @@ class BoneGap:
     joint_w: NDArray[np.float64] | None = None
     parent_w: NDArray[np.float64] | None = None
     frames: NDArray[np.float64] | None = None
+    #: the same gap seen in other local frames (``extra_frames`` of :func:`bone_fill`)
+    alt: dict[str, BoneGap] | None = None
+
+    def to_primary(self, other: BoneGap, d: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Gap-frame directions ``d`` given in ``other``'s frame, expressed in this one's."""
+        assert self.frames is not None and other.frames is not None
+        w = np.einsum("nkc,nc->nk", other.frames[other.gap], d)
+        return np.einsum("nkc,nk->nc", self.frames[self.gap], w)
 
     def hide(self, start: int, stop: int) -> BoneGap:
         """The same window with known frames ``start:stop`` hidden as a pseudo-gap (for validation)."""
@@ -195,9 +203,10 @@ class BoneGap:
         if self.joint_w is not None:
             jw = self.joint_w.copy()
             jw[start:stop] = np.nan
+        alt = None if self.alt is None else {k: v.hide(start, stop) for k, v in self.alt.items()}
         return BoneGap(tau=self.tau - self.tau[start - 1], dirs=np.where(known[:, None], self.dirs, np.nan),
                        known=known, gap=gap, i0=start - 1, i1=stop, spline=None, joint_w=jw,
-                       parent_w=self.parent_w, frames=self.frames)
+                       parent_w=self.parent_w, frames=self.frames, alt=alt)
 
 
 Estimator = Callable[[BoneGap], NDArray[np.float64]]
@@ -278,8 +287,16 @@ def bone_fill(
     lengths: NDArray[np.float64] | None = None,
     with_spline: bool = False,
     length: Length = "calibrated",
+    short_max: int = 0,
+    short_world_weight: float = 0.0,
+    short_tangent_frames: int = 1,
+    short_select: bool = False,
+    extra_frames: tuple[Frame, ...] = (),
 ) -> NDArray[np.float64]:
     """Fill every fillable gap bone by bone, root outward, with ``estimator`` in the local frame.
+
+    ``extra_frames`` also builds the gap in those local frames (:attr:`BoneGap.alt`), so an
+    estimator can compare candidates computed in different frames.
 
     Parameters
     ----------
@@ -302,6 +319,10 @@ def bone_fill(
         last frame before the gap to the first frame after it (a tracker's bone lengths drift by
         centimetres; this keeps the fill consistent with the observed edges). Use
         :func:`skelfix.constrain.bone_lengths` afterwards to restore calibrated lengths.
+    short_max
+        Gaps of at most this many frames skip ``estimator`` and are filled together, vectorised
+        over all gaps of the joint, by :func:`hermite_short_gaps` (cubic Hermite interpolation of
+        the local direction with finite-difference angular velocities at both edges). 0 = off.
     with_spline
         Also hand the estimator :attr:`BoneGap.spline`, the local directions from the rebuilt
         parent towards the joint's own per-coordinate cubic-spline fill.
@@ -323,7 +344,20 @@ def bone_fill(
         if not col.any():
             continue
         p = parents[j]
-        for s, e in runs(col):
+        spans = runs(col)
+        if short_max > 0 and p >= 0:  # a root keeps the per-gap cubic spline
+            short = [(a, b) for a, b in spans if b - a <= short_max]
+            if short:
+                tf, ww = short_tangent_frames, short_world_weight
+                if short_select:
+                    glen = int(np.median([b - a for a, b in short]))
+                    tf, ww = select_short_settings(est, time, torso, skeleton, j, glen, frame=frame,
+                                                   length=length, lengths=lengths)
+                hermite_short_gaps(est, time, torso, skeleton, j, short, frame=frame,
+                                   length=length, lengths=lengths, world_weight=ww,
+                                   tangent_frames=tf)
+                spans = [(a, b) for a, b in spans if b - a > short_max]
+        for s, e in spans:
             m = e - s
             C = context(m) if callable(context) else int(context)
             C = max(C, 1)
@@ -357,6 +391,19 @@ def bone_fill(
             bg = BoneGap(tau=time[a:b] - time[s - 1], dirs=np.where(known[:, None], dirs, np.nan),
                          known=known, gap=gap, i0=i0, i1=i1, spline=spl, joint_w=jw,
                          parent_w=est[a:b, p], frames=F)
+            if extra_frames:
+                bg.alt = {}
+                for fr in extra_frames:
+                    if fr == frame:
+                        continue
+                    F2 = _frames_for(est, torso, skeleton, j, a, b, i0, i1, fr)
+                    d2 = _normalize(np.einsum("nkc,nk->nc", F2, bw))
+                    k2 = known & np.isfinite(d2).all(axis=1)
+                    if not (k2[i0] and k2[i1]):
+                        continue
+                    bg.alt[fr] = BoneGap(tau=bg.tau, dirs=np.where(k2[:, None], d2, np.nan),
+                                         known=k2, gap=gap, i0=i0, i1=i1, joint_w=jw,
+                                         parent_w=bg.parent_w, frames=F2)
             d = _normalize(np.asarray(estimator(bg), dtype=np.float64))
             if not np.isfinite(d).all():
                 spline_fill_gap(est, time, j, s, e, max(C, 4))
@@ -437,6 +484,19 @@ def local_spline_dirs(bg: BoneGap) -> NDArray[np.float64]:
     return CubicSpline(bg.tau[k], bg.dirs[k], axis=0)(bg.tau[bg.gap])
 
 
+def world_pchip_dirs(bg: BoneGap) -> NDArray[np.float64]:
+    """Like :func:`world_spline_dirs` with a shape-preserving PCHIP curve (no overshoot)."""
+    from scipy.interpolate import PchipInterpolator
+
+    if bg.joint_w is None or bg.parent_w is None or bg.frames is None:
+        return static_dirs(bg)
+    k = bg.known
+    if int(k.sum()) < 2:
+        return static_dirs(bg)
+    w = PchipInterpolator(bg.tau[k], bg.joint_w[k], axis=0)(bg.tau[bg.gap])
+    return np.einsum("nkc,nk->nc", bg.frames[bg.gap], w - bg.parent_w[bg.gap])
+
+
 def world_spline_dirs(bg: BoneGap) -> NDArray[np.float64]:
     """Local directions from the parent towards the joint's per-coordinate cubic spline.
 
@@ -451,3 +511,184 @@ def world_spline_dirs(bg: BoneGap) -> NDArray[np.float64]:
     w = CubicSpline(bg.tau[k], bg.joint_w[k], axis=0)(bg.tau[bg.gap])
     v = w - bg.parent_w[bg.gap]
     return np.einsum("nkc,nk->nc", bg.frames[bg.gap], v)
+
+
+def _hermite_basis(u: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    u2, u3 = u * u, u * u * u
+    return 2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u, -2 * u3 + 3 * u2, u3 - u2
+
+
+def _hermite(v0: NDArray[np.float64], v1: NDArray[np.float64], w0: NDArray[np.float64],
+             w1: NDArray[np.float64], ok0: NDArray[np.bool_], ok1: NDArray[np.bool_],
+             dt0: NDArray[np.float64], dt1: NDArray[np.float64], T: NDArray[np.float64],
+             u: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cubic Hermite curves ``(g, L, 3)``: values ``v0``/``v1`` at the edges, slopes from the
+    neighbours ``w0`` (before ``v0``) and ``w1`` (after ``v1``); zero slope where a neighbour is
+    unknown."""
+    h00, h10, h01, h11 = _hermite_basis(u)
+    m0 = np.where(ok0[:, None], (v0 - w0) / dt0[:, None], 0.0) * T[:, None]
+    m1 = np.where(ok1[:, None], (w1 - v1) / dt1[:, None], 0.0) * T[:, None]
+    return (h00[..., None] * v0[:, None] + h10[..., None] * m0[:, None]
+            + h01[..., None] * v1[:, None] + h11[..., None] * m1[:, None])
+
+
+def hermite_short_gaps(est: NDArray[np.float64], time: NDArray[np.float64],
+                       torso: NDArray[np.float64], skeleton: Skeleton, j: int,
+                       spans: list[tuple[int, int]], *, frame: Frame, length: Length,
+                       lengths: NDArray[np.float64], world_weight: float = 0.0,
+                       tangent_frames: int = 1, write: bool = True
+                       ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Fill short gaps of joint ``j`` at once (in place), vectorised over the gaps.
+
+    The bone direction (local frame) at each edge and its finite-difference velocity from the
+    neighbouring frame (zero when that frame is unknown) define a cubic Hermite curve across the gap;
+    it is normalised and placed at the bone length from the parent. Gaps whose parent is unknown
+    somewhere, and the root, get the same Hermite curve on the joint's world coordinates.
+    ``world_weight`` in [0, 1] mixes that world-coordinate curve into the bone-based one (by
+    position; the bone-length constraint afterwards restores lengths). ``tangent_frames`` is how
+    far back (forward) the edge slopes reach: 1 = the next frame, 2 = two frames (less noise).
+    Returns the frames written and their values; ``write=False`` only returns them.
+    """
+    rows_out: list[NDArray[np.int64]] = []
+    vals_out: list[NDArray[np.float64]] = []
+    n = est.shape[0]
+    S = np.array([a for a, _ in spans])
+    E = np.array([b for _, b in spans])
+    M = E - S
+    k = np.arange(int(M.max()))
+    valid = k[None, :] < M[:, None]
+    idx = np.where(valid, S[:, None] + k[None, :], S[:, None])   # (g, L) gap frames, padded
+    a0, a1 = S - 1, E                                            # edge frames
+    tf = int(tangent_frames)
+    b0, b1 = np.maximum(a0 - tf, 0), np.minimum(a1 + tf, n - 1)  # their outer neighbours
+    T = time[a1] - time[a0]
+    u = (time[idx] - time[a0][:, None]) / T[:, None]
+    has0, has1 = b0 < a0, b1 > a1
+    dt0 = np.where(has0, time[a0] - time[b0], 1.0)
+    dt1 = np.where(has1, time[b1] - time[a1], 1.0)
+    p = skeleton.parents[j]
+
+    def frames_at(ix: NDArray[np.int64]) -> NDArray[np.float64]:
+        if frame == "world":
+            return np.broadcast_to(np.eye(3), (*ix.shape, 3, 3))
+        R = torso[ix]
+        if frame == "torso":
+            return R
+        g = skeleton.parents[p]
+        e1 = R[..., :, 1] if g < 0 else _normalize(est[ix, p] - est[ix, g])
+        ref = R[..., :, 0]
+        e2 = _normalize(ref - (ref * e1).sum(axis=-1, keepdims=True) * e1)
+        F = np.stack([e1, e2, np.cross(e1, e2)], axis=-1)
+        bad = ~np.isfinite(F).all(axis=(-2, -1))
+        F[bad] = R[bad]
+        return F
+
+    world_only = np.ones(S.size, dtype=bool)
+    if p >= 0 and np.isfinite(lengths[j]):
+        par_ok = (np.isfinite(est[idx, p, 0]).all(axis=1) & np.isfinite(est[a0, p, 0])
+                  & np.isfinite(est[a1, p, 0]))
+        world_only = ~par_ok
+    # the per-coordinate Hermite curve of every gap (used alone where the bone cannot be formed)
+    x0, x1 = est[a0, j], est[a1, j]
+    y0, y1 = est[b0, j], est[b1, j]
+    okw0 = has0 & np.isfinite(y0).all(axis=1)
+    okw1 = has1 & np.isfinite(y1).all(axis=1)
+    y0 = np.where(okw0[:, None], y0, x0)
+    y1 = np.where(okw1[:, None], y1, x1)
+    wcurve = _hermite(x0, x1, y0, y1, okw0, okw1, np.where(okw0, dt0, 1.0), np.where(okw1, dt1, 1.0),
+                      T, u)
+    sel = np.flatnonzero(~world_only)
+    if sel.size:
+        def local(ix: NDArray[np.int64]) -> NDArray[np.float64]:
+            return np.einsum("...kc,...k->...c", frames_at(ix), est[ix, j] - est[ix, p])
+
+        l0, l1 = local(a0[sel]), local(a1[sel])
+        len0, len1 = np.linalg.norm(l0, axis=1), np.linalg.norm(l1, axis=1)
+        d0, d1 = _normalize(l0), _normalize(l1)
+        w0, w1 = _normalize(local(b0[sel])), _normalize(local(b1[sel]))
+        ok0 = has0[sel] & np.isfinite(w0).all(axis=1)
+        ok1 = has1[sel] & np.isfinite(w1).all(axis=1)
+        w0 = np.where(ok0[:, None], w0, d0)
+        w1 = np.where(ok1[:, None], w1, d1)
+        good = (len0 > _EPS) & (len1 > _EPS) & np.isfinite(d0).all(axis=1) & np.isfinite(d1).all(axis=1)
+        us = u[sel]
+        dirs = _normalize(_hermite(d0, d1, w0, w1, ok0, ok1, dt0[sel], dt1[sel], T[sel], us))
+        if length == "edges":
+            blen = (1.0 - us) * len0[:, None] + us * len1[:, None]
+        else:
+            blen = np.full(us.shape, float(lengths[j]))
+        ixs = idx[sel]
+        world = np.einsum("...kc,...c->...k", frames_at(ixs), dirs) * blen[..., None] + est[ixs, p]
+        if world_weight > 0:
+            world = (1.0 - world_weight) * world + world_weight * wcurve[sel]
+        ok = good[:, None] & valid[sel] & np.isfinite(world).all(axis=2)
+        rows_out.append(ixs[ok])
+        vals_out.append(world[ok])
+        world_only[sel[~good]] = True
+    sel = np.flatnonzero(world_only)
+    if sel.size:
+        curve = wcurve[sel]
+        ixs = idx[sel]
+        ok = valid[sel] & np.isfinite(curve).all(axis=2)
+        rows_out.append(ixs[ok])
+        vals_out.append(curve[ok])
+    rows = np.concatenate(rows_out) if rows_out else np.zeros(0, dtype=np.int64)
+    vals = np.concatenate(vals_out) if vals_out else np.zeros((0, 3))
+    if write:
+        est[rows, j] = vals
+    return rows, vals
+
+
+#: (tangent_frames, world_weight) settings :func:`select_short_settings` chooses from
+SHORT_SETTINGS: tuple[tuple[int, float], ...] = (
+    (1, 0.0), (1, 0.5), (1, 1.0), (2, 0.0), (2, 0.5), (2, 1.0))
+
+
+def select_short_settings(est: NDArray[np.float64], time: NDArray[np.float64],
+                          torso: NDArray[np.float64], skeleton: Skeleton, j: int, gap_len: int, *,
+                          frame: Frame, length: Length, lengths: NDArray[np.float64],
+                          max_tests: int = 40) -> tuple[int, float]:
+    """The short-gap setting that best rebuilds joint ``j`` on pseudo-gaps cut into its own data.
+
+    Pseudo-gaps of ``gap_len`` frames are placed, evenly spread, where the joint and its parent are
+    known from 3 frames before to 3 frames after; each setting of :data:`SHORT_SETTINGS` fills them
+    (vectorised) and the one with the smallest mean error wins. Falls back to ``(1, 0.5)``.
+    """
+    p = skeleton.parents[j]
+    ok = np.isfinite(est[:, j, 0])
+    if p >= 0:
+        ok &= np.isfinite(est[:, p, 0])
+    n = ok.size
+    need = gap_len + 6
+    if n < need + 2:
+        return (1, 0.5)
+    c = np.concatenate(([0], np.cumsum(ok)))
+    starts = np.flatnonzero(c[need:] - c[:-need] == need)  # window [q, q+need) all known
+    if starts.size == 0:
+        return (1, 0.5)
+    pick = starts[np.linspace(0, starts.size - 1, min(max_tests, starts.size)).astype(int)]
+    # non-overlapping
+    keep: list[int] = []
+    for q in pick:
+        if not keep or q >= keep[-1] + need:
+            keep.append(int(q))
+    spans = [(q + 3, q + 3 + gap_len) for q in keep]
+    rows = np.concatenate([np.arange(a, b) for a, b in spans])
+    truth = est[rows, j].copy()
+    saved = est[rows, j].copy()
+    est[rows, j] = np.nan
+    best, best_err = (1, 0.5), np.inf
+    try:
+        for tf, ww in SHORT_SETTINGS:
+            r, v = hermite_short_gaps(est, time, torso, skeleton, j, spans, frame=frame, length=length,
+                                      lengths=lengths, world_weight=ww, tangent_frames=tf, write=False)
+            if r.size != rows.size:
+                continue
+            order = np.argsort(r, kind="stable")
+            err = float(np.mean(np.linalg.norm(v[order] - truth[np.argsort(rows, kind="stable")],
+                                               axis=1)))
+            if err < best_err - 1e-12:
+                best, best_err = (tf, ww), err
+    finally:
+        est[rows, j] = saved
+    return best

@@ -12,7 +12,12 @@ the paper's "weighted superposition". The degree is chosen per gap, not fixed: e
 ``degrees`` is fitted and the one with the smallest leave-one-out (PRESS) error on the valid
 context frames wins. The fitted curve is then shifted so it meets the observed directions at both
 edges exactly (the residual at each edge fades out linearly across the gap), normalised, and placed
-at the calibrated bone length from the parent. Observed samples are never changed.
+at the bone length from the parent. Observed samples are never changed. That is ``choose="paper"``.
+
+The default goes beyond it (the paper's fusion alone loses to splines on short gaps and limb
+chains; ``docs/paper_method.md``): per gap, candidate estimates (the paper's fusion among them) are
+scored on pseudo-gaps cut into the observed data beside the gap and blended by that error; short
+gaps take a vectorised Hermite path. See :class:`DSRA`.
 
 :meth:`DSRA.components` returns the static, dynamic and fused estimates separately, for plotting
 the paper's Fig. 8.
@@ -22,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +43,7 @@ from ._kinematics import (
     bone_fill,
     local_spline_dirs,
     static_dirs,
+    world_pchip_dirs,
     world_spline_dirs,
 )
 from .dynamic import dynamic_dirs
@@ -94,9 +101,8 @@ def fit_degree_press(x: NDArray[np.float64], y: NDArray[np.float64], w: NDArray[
 
 
 def fused_dirs(bg: BoneGap, static: NDArray[np.float64], dynamic: NDArray[np.float64], *,
-               weight_static: float, weight_dynamic: float, degrees: Sequence[int],
-               weight_spline: float = 0.0, hermite: NDArray[np.float64] | None = None,
-               weight_hermite: float = 0.0) -> NDArray[np.float64]:
+               weight_static: float, weight_dynamic: float, degrees: Sequence[int]
+               ) -> NDArray[np.float64]:
     """Weighted least-squares polynomial through context, static and dynamic estimates."""
     T = bg.tau[bg.i1]
     x_all = bg.tau / T  # 0 at the last frame before the gap, 1 at the first after it
@@ -104,14 +110,6 @@ def fused_dirs(bg: BoneGap, static: NDArray[np.float64], dynamic: NDArray[np.flo
     xg = x_all[bg.gap]
     xs, ys, ws = [x_all[kc], xg, xg], [bg.dirs[kc], static, dynamic], [
         np.ones(int(kc.sum())), np.full(xg.size, weight_static), np.full(xg.size, weight_dynamic)]
-    if weight_spline > 0 and bg.spline is not None:
-        xs.append(xg)
-        ys.append(bg.spline)
-        ws.append(np.full(xg.size, weight_spline))
-    if weight_hermite > 0 and hermite is not None:
-        xs.append(xg)
-        ys.append(hermite)
-        ws.append(np.full(xg.size, weight_hermite))
     x = np.concatenate(xs)
     y = np.concatenate(ys)
     w = np.concatenate(ws)
@@ -153,150 +151,230 @@ def pseudo_gaps(bg: BoneGap, margin: int = 4) -> list[tuple[int, int]]:
     return out
 
 
-def validated_dirs(bg: BoneGap, candidates: dict[str, Callable[[BoneGap], NDArray[np.float64]]],
-                   *, mode: str, fallback: str) -> tuple[NDArray[np.float64], dict[str, float]]:
+Candidate = Callable[[BoneGap], NDArray[np.float64]]
+
+
+def _candidate_dirs(bg: BoneGap, frame: str | None, f: Candidate) -> NDArray[np.float64]:
+    """Candidate ``f`` computed in ``bg``'s frame (None) or its alternative ``frame``, in bg's frame."""
+    if frame is None:
+        return _unit(np.asarray(f(bg), dtype=np.float64))
+    assert bg.alt is not None
+    other = bg.alt[frame]
+    return _unit(bg.to_primary(other, _unit(np.asarray(f(other), dtype=np.float64))))
+
+
+def validated_dirs(bg: BoneGap, candidates: dict[str, Candidate], *, mode: str, fallback: str
+                   ) -> tuple[NDArray[np.float64], dict[str, float]]:
     """Each candidate's estimate, weighted by its error on pseudo-gaps cut next to the real gap.
 
-    ``mode="best"`` takes the candidate with the smallest error, ``"blend"`` weights every candidate
-    by the inverse square of its error. Returns the directions and the error per candidate (the
-    mean chord between unit directions, i.e. the position error per metre of bone).
+    Candidates run in the gap's own local frame and in every alternative frame of ``bg.alt``
+    (named ``"<candidate>@<frame>"``). ``mode="best"`` takes the candidate with the smallest error,
+    ``"blend"`` weights every candidate by the inverse square of its error. Returns the directions
+    and the error per candidate (the mean chord between unit directions on the pseudo-gaps, i.e. the
+    position error per metre of bone; rotation-invariant, so comparable across frames).
     """
     spans = pseudo_gaps(bg)
-    est = {k: _unit(np.asarray(f(bg), dtype=np.float64)) for k, f in candidates.items()}
+    frames: list[str | None] = [None, *sorted(bg.alt or {})]
+    keys = [(k, fr) for fr in frames for k in candidates]
+    name = {kf: kf[0] if kf[1] is None else f"{kf[0]}@{kf[1]}" for kf in keys}
+    est = {kf: _candidate_dirs(bg, kf[1], candidates[kf[0]]) for kf in keys}
     if not spans:
-        return est[fallback], {}
-    err = {k: 0.0 for k in candidates}
+        return est[(fallback, None)], {}
+    err = {kf: 0.0 for kf in keys}
     for a, b in spans:
         sub = bg.hide(a, b)
         truth = bg.dirs[a:b]
-        for k, f in candidates.items():
-            e = np.linalg.norm(_unit(np.asarray(f(sub), dtype=np.float64)) - truth, axis=1)
-            err[k] += float(np.mean(e)) if np.isfinite(e).all() else np.inf
-    err = {k: v / len(spans) for k, v in err.items()}
-    ok = {k: v for k, v in err.items() if np.isfinite(v) and np.isfinite(est[k]).all()}
+        for kf in keys:
+            if kf[1] is not None and (sub.alt is None or kf[1] not in sub.alt
+                                      or not sub.alt[kf[1]].known[[sub.i0, sub.i1]].all()):
+                err[kf] = np.inf
+                continue
+            e = np.linalg.norm(_candidate_dirs(sub, kf[1], candidates[kf[0]]) - truth, axis=1)
+            err[kf] += float(np.mean(e)) if np.isfinite(e).all() else np.inf
+    err = {kf: v / len(spans) for kf, v in err.items()}
+    ok = {kf: v for kf, v in err.items() if np.isfinite(v) and np.isfinite(est[kf]).all()}
+    named = {name[kf]: v for kf, v in err.items()}
     if not ok:
-        return est[fallback], err
+        return est[(fallback, None)], named
     if mode == "best":
-        return est[min(ok, key=ok.__getitem__)], err
-    w = {k: 1.0 / (v * v + 1e-12) for k, v in ok.items()}
+        return est[min(ok, key=ok.__getitem__)], named
+    w = {kf: 1.0 / (v * v + 1e-12) for kf, v in ok.items()}
     tot = sum(w.values())
-    out = sum(w[k] / tot * est[k] for k in ok)
-    return np.asarray(out), err
+    out = sum(w[kf] / tot * est[kf] for kf in ok)
+    return np.asarray(out), named
 
 
-_KINDS = ("fused", "static", "dynamic", "hermite", "wspline", "paper")
+_ESTIMATES = ("fused", "paper", "static", "dynamic", "hermite", "spline", "pchip")
+_CANDIDATES = ("static", "hermite", "spline", "pchip", "paper", "dynamic")
+
+
+def _is_int(v: object, lo: int) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= lo
 
 
 @register
 @dataclass(frozen=True, kw_only=True)
 class DSRA(FillMethod):
-    """Dynamic and static two-dimensional regression (the paper's full method).
+    """Dynamic and static two-dimensional regression: the paper's method, and the fusion we ship.
+
+    With ``choose="paper"`` this is the paper's Step 7 as written: a weighted least-squares
+    polynomial (degree chosen per gap by leave-one-out error) through the valid context frames and
+    the static and dynamic estimates, in the bone's local frame. The default ``choose="blend"`` goes
+    further, because the paper's fusion alone does not beat spline interpolation on short gaps or
+    limb chains (``docs/paper_method.md`` has the numbers): for every gap it computes several bone
+    estimates (``candidates``), cuts pseudo-gaps of the same length into the observed data just
+    before and after the gap, scores every candidate there, and blends them with weights 1/error^2.
+    Short gaps (``short_max_frames``) take a vectorised path: a cubic Hermite curve of the bone
+    direction with edge angular velocities, mixed with the per-coordinate Hermite curve, the mix
+    chosen per joint on pseudo-gaps cut into that joint's own data (``short_select``).
 
     Parameters
     ----------
+    choose
+        ``"blend"`` (default), ``"best"`` (the single candidate with the smallest pseudo-gap error)
+        or ``"paper"`` (the paper's least-squares fusion only).
+    candidates
+        Estimates the validation chooses among: ``static`` (slerp, Steps 3-4), ``hermite`` (cubic
+        spline of the bone direction through the context: velocity-matched angular interpolation),
+        ``spline`` / ``pchip`` (the joint's per-coordinate interpolation, re-hung from the rebuilt
+        parent), ``paper`` (Step 7 fusion), ``dynamic`` (Steps 5-6).
+    frame, extra_frames
+        Local frame of the bone directions (``"world"``, ``"torso"`` or ``"parent"``, see
+        :mod:`skelfix.filling._kinematics`), and other frames in which every candidate is also
+        computed and scored.
+    length
+        ``"edges"`` (default): bone length interpolated between the measured lengths at the gap's
+        edges, consistent with the tracker's own drifting lengths; ``"calibrated"``: the median
+        length (the paper). :func:`skelfix.repair` restores calibrated lengths afterwards either way.
     context_frames
-        Valid frames used on each side of a gap; ``None`` = the gap's length, at least 8.
-    degrees
-        Candidate polynomial degrees; one is chosen per gap by leave-one-out error.
-    weight_static, weight_dynamic
-        Least-squares weights of the static and dynamic estimates inside the gap (an observed
-        frame weighs 1).
-    n_fit
-        Valid frames per side for the dynamic estimate's angular velocity and acceleration.
-    frame
-        ``"torso"`` or ``"parent"`` local frame.
+        Frames used on each side of a gap; ``None`` = ``2 * gap + 12`` (room for the pseudo-gaps),
+        or ``max(8, gap)`` with ``choose="paper"``.
+    degrees, weight_static, weight_dynamic, n_fit
+        The paper's fusion: candidate polynomial degrees, least-squares weights of the static and
+        dynamic estimates (an observed frame weighs 1), frames per side for angular velocity and
+        acceleration.
+    short_max_frames
+        Gaps up to this many frames take the vectorised short-gap path (0 = never).
+    short_select, short_world_weight, short_tangent_frames
+        Choose the short-gap setting per joint by pseudo-gaps (default), or use the fixed mix of the
+        per-coordinate curve (0 = bone only, 1 = coordinates only) and edge-slope reach.
+    estimate
+        Which estimate :meth:`fill_array` returns: ``"fused"`` (the method) or one component alone
+        (for studies and plots).
 
     Notes
     -----
-    The root joint (and a joint whose parent is unknown inside its gap) is filled per coordinate
-    with a cubic spline through the observed context.
+    The root joint (and a joint whose parent is unknown inside its gap) is filled per coordinate.
+    Without enough observed data beside a gap for pseudo-gaps, the ``static`` estimate (gaps of 15
+    frames or more) or ``hermite`` is used.
     """
 
     name = "dsra"
-    summary = "paper Step 7: weighted least-squares fusion of static, dynamic and observed data"
+    summary = ("paper's dynamic+static regression; candidates scored on pseudo-gaps beside each gap "
+               "and blended")
     needs_hierarchy = True
 
+    choose: Literal["blend", "best", "paper"] = "blend"
+    candidates: tuple[str, ...] = ("static", "hermite", "spline", "pchip", "paper")
+    frame: Frame = "world"
+    extra_frames: tuple[Frame, ...] = ("torso",)
+    length: Length = "edges"
     context_frames: int | None = None
     degrees: tuple[int, ...] = (2, 3, 4, 5)
     weight_static: float = 0.5
     weight_dynamic: float = 0.5
-    weight_spline: float = 0.0
-    weight_hermite: float = 0.0
     n_fit: int = 4
-    frame: Frame = "torso"
-    length: Length = "edges"
-    choose: str = "blend"
-    only: str = "fused"
+    short_max_frames: int = 12
+    short_select: bool = True
+    short_world_weight: float = 0.5
+    short_tangent_frames: int = 1
+    estimate: str = "fused"
 
     def validate(self) -> None:
         cf = self.context_frames
-        check_param("dsra", "context_frames", cf,
-                    cf is None or (isinstance(cf, int) and not isinstance(cf, bool) and cf >= 2),
-                    "an int >= 2 or None")
+        check_param("dsra", "choose", self.choose, self.choose in ("blend", "best", "paper"),
+                    "'blend', 'best' or 'paper'")
+        check_param("dsra", "candidates", self.candidates,
+                    isinstance(self.candidates, tuple) and len(self.candidates) > 0
+                    and all(c in _CANDIDATES for c in self.candidates),
+                    f"a non-empty tuple of names from {_CANDIDATES}")
+        frames = ("torso", "parent", "world")
+        check_param("dsra", "frame", self.frame, self.frame in frames, "'torso', 'parent' or 'world'")
+        check_param("dsra", "extra_frames", self.extra_frames,
+                    isinstance(self.extra_frames, tuple) and all(f in frames for f in self.extra_frames),
+                    f"a tuple of names from {frames}")
+        check_param("dsra", "length", self.length, self.length in ("calibrated", "edges"),
+                    "'calibrated' or 'edges'")
+        check_param("dsra", "context_frames", cf, cf is None or _is_int(cf, 2), "an int >= 2 or None")
         degs = self.degrees
         check_param("dsra", "degrees", degs,
                     isinstance(degs, tuple) and len(degs) > 0
-                    and all(isinstance(d, int) and 0 <= d <= 9 for d in degs),
+                    and all(_is_int(d, 0) and d <= 9 for d in degs),
                     "a non-empty tuple of ints in 0..9")
-        for nm in ("weight_static", "weight_dynamic", "weight_spline", "weight_hermite"):
+        for nm in ("weight_static", "weight_dynamic"):
             v = getattr(self, nm)
             check_param("dsra", nm, v, isinstance(v, (int, float)) and not isinstance(v, bool)
                         and v >= 0 and np.isfinite(v), "a float >= 0")
-        check_param("dsra", "n_fit", self.n_fit,
-                    isinstance(self.n_fit, int) and not isinstance(self.n_fit, bool) and self.n_fit >= 2,
-                    "an int >= 2")
-        check_param("dsra", "frame", self.frame, self.frame in ("torso", "parent", "world"),
-                    "'torso', 'parent' or 'world'")
-        check_param("dsra", "length", self.length, self.length in ("calibrated", "edges"),
-                    "'calibrated' or 'edges'")
-        check_param("dsra", "choose", self.choose, self.choose in ("blend", "best", "paper"),
-                    "'blend', 'best' or 'paper'")
-        check_param("dsra", "only", self.only, self.only in _KINDS, f"one of {_KINDS}")
+        check_param("dsra", "n_fit", self.n_fit, _is_int(self.n_fit, 2), "an int >= 2")
+        check_param("dsra", "short_max_frames", self.short_max_frames,
+                    _is_int(self.short_max_frames, 0), "an int >= 0")
+        check_param("dsra", "short_select", self.short_select, isinstance(self.short_select, bool),
+                    "a bool")
+        w = self.short_world_weight
+        check_param("dsra", "short_world_weight", w,
+                    isinstance(w, (int, float)) and not isinstance(w, bool) and 0 <= w <= 1,
+                    "a float in [0, 1]")
+        check_param("dsra", "short_tangent_frames", self.short_tangent_frames,
+                    self.short_tangent_frames in (1, 2), "1 or 2")
+        check_param("dsra", "estimate", self.estimate, self.estimate in _ESTIMATES,
+                    f"one of {_ESTIMATES}")
 
     def _context(self, m: int) -> int:
         if self.context_frames is not None:
             return self.context_frames
-        if self.choose == "paper":
+        if self.choose == "paper" or self.estimate != "fused":
             return max(8, m)
         return 2 * m + 12
 
+    def _paper(self, bg: BoneGap) -> NDArray[np.float64]:
+        return fused_dirs(bg, static_dirs(bg), dynamic_dirs(bg, n_fit=self.n_fit),
+                          weight_static=self.weight_static, weight_dynamic=self.weight_dynamic,
+                          degrees=self.degrees)
+
+    def _table(self) -> dict[str, Candidate]:
+        return {"static": static_dirs, "hermite": local_spline_dirs, "spline": world_spline_dirs,
+                "pchip": world_pchip_dirs, "paper": self._paper,
+                "dynamic": lambda b: dynamic_dirs(b, n_fit=self.n_fit)}
+
     def _estimate(self, bg: BoneGap, kind: str) -> NDArray[np.float64]:
-        st = static_dirs(bg)
-        if kind == "static":
-            return st
-        dy = dynamic_dirs(bg, n_fit=self.n_fit)
-        if kind == "dynamic":
-            return dy
-        if kind == "hermite":
-            return local_spline_dirs(bg)
-        if kind == "wspline":
-            return world_spline_dirs(bg)
-
-        def paper(b: BoneGap) -> NDArray[np.float64]:
-            return fused_dirs(b, static_dirs(b), dynamic_dirs(b, n_fit=self.n_fit),
-                              weight_static=self.weight_static,
-                              weight_dynamic=self.weight_dynamic, degrees=self.degrees)
-
-        if self.choose == "paper" or kind == "paper":
-            return paper(bg)
-        cands = {"static": static_dirs, "hermite": local_spline_dirs,
-                 "spline": world_spline_dirs, "paper": paper}
+        table = self._table()
+        if kind != "fused":
+            return table[kind](bg)
+        if self.choose == "paper":
+            return self._paper(bg)
+        cands = {k: table[k] for k in self.candidates}
         m = int(bg.gap.sum())
-        d, _ = validated_dirs(bg, cands, mode=self.choose,
-                              fallback="static" if m >= 15 else "hermite")
+        fb = "static" if m >= 15 else "hermite"
+        if fb not in cands:
+            fb = next(iter(cands))
+        d, _ = validated_dirs(bg, cands, mode=self.choose, fallback=fb)
         return d
 
     def _run(self, positions: NDArray[np.float64], time: NDArray[np.float64],
              fillable: NDArray[np.bool_], skeleton: Skeleton, kind: str) -> NDArray[np.float64]:
+        fused = kind == "fused" and self.choose != "paper"
         return bone_fill(positions, time, fillable=fillable, skeleton=skeleton,
                          estimator=lambda bg: self._estimate(bg, kind),
-                         context=self._context, frame=self.frame,
-                         with_spline=kind == "fused" and self.weight_spline > 0,
-                         length=self.length)
+                         context=self._context, frame=self.frame, length=self.length,
+                         short_max=self.short_max_frames if fused else 0,
+                         short_world_weight=float(self.short_world_weight),
+                         short_tangent_frames=self.short_tangent_frames,
+                         short_select=self.short_select,
+                         extra_frames=tuple(self.extra_frames) if fused else ())
 
     def fill_array(self, positions: NDArray[np.float64], time: NDArray[np.float64], /, *,
                    fillable: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
-        return self._run(positions, time, fillable, skeleton, self.only)
+        return self._run(positions, time, fillable, skeleton, self.estimate)
 
     def components(self, positions: NDArray[np.float64], time: NDArray[np.float64], /, *,
                    fillable: NDArray[np.bool_], skeleton: Skeleton) -> dict[str, NDArray[np.float64]]:

@@ -1,0 +1,176 @@
+"""skelfix.repair (detect -> mask -> fill -> constrain -> smooth) and the ``skelfix repair`` command."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import skelfix
+from skelfix import Motion, ParameterError, skeletons
+from skelfix.cli import main
+from skelfix.pipeline import Report, repair
+
+from conftest import shared
+
+FPS = 30.0
+
+
+def _walker(n: int = 150) -> Motion:
+    """A smooth synthetic Kinect v1 body: every joint on its own slow circle, confidence 1."""
+    sk = skeletons.get("kinect_v1")
+    t = np.arange(n) / FPS
+    base = np.stack([np.linspace(-0.3, 0.3, sk.n_joints), np.linspace(0, 1.7, sk.n_joints),
+                     np.full(sk.n_joints, 2.0)], axis=1)
+    phase = np.arange(sk.n_joints) * 0.3
+    pos = base[None] + 0.05 * np.stack([np.cos(2 * t[:, None] + phase), np.sin(2 * t[:, None] + phase),
+                                        np.zeros((n, sk.n_joints))], axis=2)
+    conf = np.ones((n, sk.n_joints))
+    return Motion(positions=pos, time=t, skeleton=sk, confidence=conf, meta={"source": "synthetic"})
+
+
+def _with_problems(m: Motion) -> Motion:
+    pos = np.array(m.positions, copy=True)
+    conf = np.array(m.confidence, copy=True)
+    pos[40:45, 7] = np.nan        # 5 frames missing: filled
+    conf[60:70, 6] = 0.5          # 10 frames low confidence: masked and filled
+    pos[20:110, 15] = np.nan      # 3 s missing: longer than max_gap_s, stays missing
+    pos[:8, 19] = np.nan          # at the start: cannot be filled
+    return m.replace(positions=pos, confidence=conf)
+
+
+def test_report_lists_filled_and_long_gaps():
+    m = _with_problems(_walker())
+    out, rep = repair(m, method="dsra", max_gap_s=1.0)
+    assert isinstance(rep, Report)
+    filled = {(s["joint"], s["start"], s["stop"]) for s in rep.filled}
+    assert filled == {("HandLeft", 40, 45), ("WristLeft", 60, 70)}
+    left = {(s["joint"], s["start"], s["stop"], s["why"]) for s in rep.left_missing}
+    assert left == {("FootLeft", 20, 110, "longer than max_gap_s"),
+                    ("FootRight", 0, 8, "at the start or end of the recording")}
+    long = next(s for s in rep.left_missing if s["joint"] == "FootLeft")
+    assert long["duration_s"] == pytest.approx(3.0)
+    flagged = {(s["reason"], s["joint"], s["start"], s["stop"]) for s in rep.flagged}
+    assert ("low_confidence", "WristLeft", 60, 70) in flagged
+    assert ("missing", "HandLeft", 40, 45) in flagged
+    t = rep.totals
+    assert t["filled"] == 15 and t["left_missing"] == 98 and t["masked"] == 113
+    assert t["filled"] + t["left_missing"] == t["masked"]
+    assert np.isnan(out.positions[20:110, 15]).all()
+    assert np.isfinite(out.positions[40:45, 7]).all() and out.filled[40:45, 7].all()
+    d = rep.to_dict()
+    json.dumps(d, allow_nan=False)  # JSON-ready
+    assert d["settings"]["method"] == "dsra" and d["totals"]["filled"] == 15
+    assert [h["op"] for h in out.history] == ["mask", "fill", "constrain"]
+
+
+@pytest.mark.parametrize(
+    ("method", "smooth"),
+    [("dsra", None), ("dsra", "mean"), ("static", None), ("dynamic", "mean"), ("linear", None)],
+)
+def test_unflagged_observed_samples_never_change(method, smooth):
+    m = _with_problems(_walker())
+    out, rep = repair(m, method=method, smooth=smooth)
+    keep = skelfix.observed_mask(m)
+    np.testing.assert_array_equal(np.asarray(out.positions)[keep], np.asarray(m.positions)[keep])
+    assert not (np.asarray(out.filled) & keep).any()
+
+
+def test_restore_unfilled_puts_tracker_values_back():
+    m = _walker()
+    conf = np.array(m.confidence, copy=True)
+    conf[10:100, 3] = 0.5  # 3 s of low confidence: too long to fill
+    m = m.replace(confidence=conf)
+    out, rep = repair(m, restore_unfilled=True)
+    np.testing.assert_array_equal(out.positions[10:100, 3], m.positions[10:100, 3])
+    assert rep.totals["left_missing"] == 0
+    out2, rep2 = repair(m)
+    assert np.isnan(out2.positions[10:100, 3]).all() and rep2.totals["left_missing"] == 90
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"reasons": ["sparkle"]}, "'reasons' parameter of repair"),
+        ({"constrain": "yes"}, "'constrain' parameter of repair"),
+        ({"method": "nope"}, "'method' parameter of fill"),
+        ({"max_gap_s": -1.0}, "'max_gap_s' parameter of fill"),
+    ],
+)
+def test_bad_parameters(kwargs, match):
+    with pytest.raises(ParameterError, match=match):
+        repair(_walker(60), **kwargs)
+
+
+def test_repair_wants_one_motion():
+    with pytest.raises(ParameterError, match="call repair on each"):
+        repair([_walker(30)])  # type: ignore[arg-type]
+
+
+def test_repair_real_azure_recording():
+    m = skelfix.read(shared("azure_kinect", "sevivi", "squatting.csv.gz"))
+    out, rep = repair(m, smooth="mean")
+    keep = skelfix.observed_mask(m)
+    np.testing.assert_array_equal(np.asarray(out.positions)[keep], np.asarray(m.positions)[keep])
+    assert rep.totals["filled"] > 0
+    assert rep.totals["filled"] + rep.totals["left_missing"] == rep.totals["masked"]
+    assert rep.totals["masked"] == int((~keep).sum())
+    # the bone-length constraint: filled samples sit at the calibrated lengths (where the parent
+    # is observed or filled and the bone was observed somewhere)
+    from skelfix.calibrate import bone_length_series, bone_lengths
+
+    cal = bone_lengths(m)
+    bl = bone_length_series(np.asarray(out.positions), m.skeleton.parents)
+    filled = np.asarray(out.filled)
+    check = filled & np.isfinite(bl) & np.isfinite(cal)[None, :]
+    assert check.sum() > 10
+    err = np.abs(bl - cal[None, :])[check]
+    assert err.mean() < 0.002
+
+
+# -- the command line -------------------------------------------------------------------------
+
+def test_cli_repair_real_file(tmp_path, capsys):
+    src = shared("azure_kinect", "sevivi", "walking.csv.gz")
+    out = tmp_path / "walking_fixed.json"
+    rep = tmp_path / "report.json"
+    code = main(["repair", str(src), "-o", str(out), "--report", str(rep), "--max-gap-s", "0.5"])
+    assert code == 0
+    said = capsys.readouterr().out
+    assert "filled with dsra" in said and "wrote" in said
+    doc = json.loads(rep.read_text())
+    body = doc["bodies"][0]
+    assert body["settings"]["max_gap_s"] == 0.5
+    assert body["totals"]["filled"] > 0
+    # hands are never observed in this file: listed as left alone
+    whys = {s["why"] for s in body["left_missing"]}
+    assert "at the start or end of the recording" in whys
+    assert all(s["duration_s"] > 0.5 for s in body["left_missing"] if s["why"] == "longer than max_gap_s")
+    got = skelfix.read(out)
+    orig = skelfix.read(src)
+    keep = skelfix.observed_mask(orig)
+    np.testing.assert_allclose(np.asarray(got.positions)[keep], np.asarray(orig.positions)[keep],
+                               rtol=0, atol=1e-9)
+    assert np.asarray(got.filled).sum() == body["totals"]["filled"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["repair", "{missing}", "-o", "{out}"], "no such file"),
+        (["repair", "{src}", "-o", "{out}", "--max-gap-s", "-1"], "--max-gap-s must be >= 0"),
+        (["repair", "{src}", "-o", "{out}", "--method", "nope"], "'method' parameter of fill"),
+        (["repair", "{src}", "-o", "{out}", "--param", "weight_static"], "NAME=VALUE"),
+        (["repair", "{src}", "-o", "{out}", "--report", "{src}"], "overwrite the input"),
+    ],
+)
+def test_cli_repair_errors_are_one_line(tmp_path, capsys, argv, message):
+    src = shared("azure_kinect", "sevivi", "squatting.csv.gz")
+    fill_in = {"missing": str(tmp_path / "nope.csv.gz"), "out": str(tmp_path / "o.json"),
+               "src": str(src)}
+    code = main([a.format(**fill_in) for a in argv])
+    err = capsys.readouterr().err.strip()
+    assert code == 1
+    assert message in err and "\n" not in err and "Traceback" not in err
+    assert not (tmp_path / "o.json").exists()
