@@ -261,4 +261,4 @@ def test_info_of_bundled_example(capsys):
 
     s = info(capsys, str(example_path()))
     assert (s["n_frames"], s["skeleton"], s["fps"]) == (300, "azure_kinect", pytest.approx(30.0, abs=0.1))
-    assert s["low_confidence_share"] > 0.03  # the clip was chosen to contain real LOW/NONE runs
+    assert s["low_confidence_share"] > 0.02  # the clip was chosen to contain real LOW/NONE runs

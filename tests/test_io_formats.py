@@ -205,7 +205,7 @@ def test_example_path_is_the_licensed_real_clip():
     assert (p.parent / "LICENSE-example.txt").read_text().count("MIT License") == 1
     clip = gzip.decompress(p.read_bytes()).splitlines(True)
     orig = shared("azure_kinect", "pymocapviewer", "azure_positions.csv").read_bytes().splitlines(True)
-    assert clip == orig[:301]  # the original bytes, rows 1-301
+    assert clip == orig[:1] + orig[51:351]  # the original bytes: header + data lines 52-351
 
 
 def test_example_command(tmp_path, capsys):
