@@ -263,3 +263,14 @@ def test_one_frame_and_an_unseen_joint(tmp_path):
     assert "nan" not in text.lower()
     got = bvhio_positions(tmp_path / "gap.bvh", m.joints)
     assert np.isfinite(got).all()
+
+
+def test_optical_mocap_bvh_with_zero_length_bones_round_trips(tmp_path):
+    # CMU skeletons have bones of length zero (e.g. the hip joints sit on the root)
+    m = skelfix.read(shared("mocap_bvh", "cmu", "05_20-mb.bvh"))
+    assert isinstance(m, Motion)
+    m = skelfix.take_frames(m, slice(0, 200))
+    kin = kinematics.solve(m)
+    assert np.isfinite(kin.offsets).all() and np.isfinite(kin.local).all()
+    out = write_bvh(m, tmp_path / "cmu.bvh", lengths="exact")[0]
+    assert np.abs(bvhio_positions(out, m.joints) - np.asarray(m.positions)).max() < 1e-3

@@ -205,3 +205,11 @@ def test_edge_cases_validate(tmp_path, squat, case):
         assert np.isfinite(accessor(doc, blob, doc["accessors"].index(acc))).all()
     (rep,) = validate([p])
     assert rep["issues"]["numErrors"] == 0 and rep["issues"]["numWarnings"] == 0
+
+
+def test_optical_mocap_skeleton_validates(tmp_path):
+    m = skelfix.read(shared("mocap_bvh", "cmu", "05_20-mb.bvh"))
+    p = tmp_path / "cmu.glb"
+    skelfix.write(m, p)
+    (rep,) = validate([p])
+    assert rep["issues"]["numErrors"] == 0 and rep["issues"]["numWarnings"] == 0

@@ -141,8 +141,12 @@ def _unit(v: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_
 
 
 def _swing(a: NDArray[np.float64], b: NDArray[np.float64]) -> Rotation:
-    """Smallest rotations taking unit vectors ``a`` to ``b`` (rows)."""
+    """Smallest rotations taking unit vectors ``a`` to ``b`` (rows); identity where either is zero."""
     a = np.broadcast_to(a, b.shape)
+    zero = (np.linalg.norm(a, axis=1) < 1e-12) | (np.linalg.norm(b, axis=1) < 1e-12)
+    if zero.any():
+        a = np.where(zero[:, None], np.array([0.0, 1.0, 0.0]), a)
+        b = np.where(zero[:, None], np.array([0.0, 1.0, 0.0]), b)
     axis = np.cross(a, b)
     s = np.linalg.norm(axis, axis=1)
     c = np.einsum("ij,ij->i", a, b)
@@ -341,7 +345,10 @@ def _rigid_clusters(children: tuple[tuple[int, ...], ...], ref_pos: NDArray[np.f
         if len(kids) < 2 or not ref_ok[j] or not all(ref_ok[k] for k in kids):
             continue
         ref = np.array([ref_pos[k] - ref_pos[j] for k in kids])
-        ref /= np.maximum(np.linalg.norm(ref, axis=1, keepdims=True), 1e-12)
+        norms = np.linalg.norm(ref, axis=1)
+        if norms[0] < 1e-9:  # the first child sits on the joint: no shape to keep
+            continue
+        ref /= np.maximum(norms, 1e-12)[:, None]
         prim = rest_dir[kids[0]]
         sw = _swing(ref[:1], prim[None, :])
         moved = sw.apply(ref)
@@ -357,7 +364,8 @@ def _rigid_clusters(children: tuple[tuple[int, ...], ...], ref_pos: NDArray[np.f
         turn = Rotation.from_rotvec(prim * np.arctan2(num, den)) if (num or den) else Rotation.identity()
         final = turn.apply(moved)
         for i, k in enumerate(kids[1:], start=1):
-            rest_dir[k] = final[i]
+            if norms[i] >= 1e-9:  # a child on the joint keeps its table direction
+                rest_dir[k] = final[i]
 
 
 def _continuous(q: NDArray[np.float64]) -> NDArray[np.float64]:
