@@ -49,7 +49,7 @@
       state.floor = 0;
     }
   }
-  state.dist = span * 1.7;
+  state.dist = span * 1.8;
 
   for (let j = 0; j < J; j++) {
     const o = document.createElement('option');
@@ -76,7 +76,7 @@
     const y2 = cp * y - sp * z1, z2 = sp * y + cp * z1;
     const depth = state.dist - z2;
     if (depth < 1) return null;
-    const f = Math.min(w, h) * 1.6;
+    const f = Math.min(w, h) * 1.35;
     return [w / 2 + f * x1 / depth, h / 2 - f * y2 / depth, depth];
   }
 
@@ -283,7 +283,7 @@
   });
   view.addEventListener('pointerup', () => { drag = null; });
   view.addEventListener('wheel', (e) => { e.preventDefault(); state.dist = Math.max(span * 0.3, Math.min(span * 20, state.dist * Math.exp(e.deltaY * 0.001))); drawView(); }, { passive: false });
-  view.addEventListener('dblclick', () => { state.yaw = 0.6; state.pitch = 0.25; state.dist = span * 1.7; drawView(); });
+  view.addEventListener('dblclick', () => { state.yaw = 0.6; state.pitch = 0.25; state.dist = span * 1.8; drawView(); });
 
   // timeline: click to seek and pick a joint; hover for details
   function tlHit(e) {
