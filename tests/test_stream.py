@@ -278,3 +278,29 @@ def test_vectorised_fillable_equals_the_driver(missing, max_gap_s, steps):
     pos = np.zeros((n, missing.shape[1], 3))
     pos[missing] = np.nan
     np.testing.assert_array_equal(_fillable(missing, t, max_gap_s), fillable_mask(pos, t, max_gap_s=max_gap_s))
+
+
+@pytest.mark.parametrize("method", [m for m in ("linear", "pchip", "kalman") if m in METHODS])
+def test_online_equals_offline_window_on_a_real_recording(method):
+    """The bundled Azure Kinect clip: its own LOW-confidence stretches are the gaps."""
+    from skelfix.io import example_path
+
+    m = take_frames(skelfix.read(example_path()), slice(0, 150))
+    k, history = 3, 30
+    comp = Compensator(m.skeleton, lookahead=k, method=method, history=history)
+    out = replay(comp, m) + comp.flush()
+    pos = np.array(m.positions, copy=True)
+    pos[~skelfix.observed_mask(m)] = np.nan
+    masked = m.replace(positions=pos, confidence=None)
+    n_checked = 0
+    for fr in out:
+        todo = fr.filled & ~fr.extrapolated
+        if not todo.any():
+            continue
+        e = fr.index
+        lo, hi = max(0, e - history), min(m.n_frames - 1, e + k)
+        offline = skelfix.fill(take_frames(masked, slice(lo, hi + 1)), method=method, max_gap_s=1.0)
+        np.testing.assert_allclose(fr.positions[todo], offline.positions[e - lo][todo], atol=1e-9, rtol=0)
+        assert offline.filled[e - lo][todo].all()
+        n_checked += int(todo.sum())
+    assert n_checked > 20
