@@ -274,3 +274,23 @@ def test_optical_mocap_bvh_with_zero_length_bones_round_trips(tmp_path):
     assert np.isfinite(kin.offsets).all() and np.isfinite(kin.local).all()
     out = write_bvh(m, tmp_path / "cmu.bvh", lengths="exact")[0]
     assert np.abs(bvhio_positions(out, m.joints) - np.asarray(m.positions)).max() < 1e-3
+
+
+@pytest.mark.parametrize("share", [0.0, 0.5, 1.0])
+def test_twist_share_moves_chest_twist_to_the_spine_without_moving_joints(share):
+    m = skelfix.read(shared("azure_kinect", "sevivi", "squatting.csv.gz"))
+    none = kinematics.solve(m, twist_share=0.0)
+    kin = kinematics.solve(m, twist_share=share)
+    assert np.abs(kin.forward() - none.forward()).max() < 1e-9
+    sk = m.skeleton
+    spine, chest = sk.index("SPINE_NAVEL"), sk.index("SPINE_CHEST")
+    axis = kin.offsets[chest] / np.linalg.norm(kin.offsets[chest])
+
+    def twist(q):
+        return np.unwrap(2 * np.arctan2(q[:, :3] @ axis, q[:, 3]))
+
+    total = twist(none.local[:, chest])
+    assert np.abs(total).max() > np.radians(5)  # the take has real torso twist to share
+    assert twist(kin.local[:, chest]) == pytest.approx((1 - share) * total, abs=1e-6)
+    moved = twist(kin.local[:, spine]) - twist(none.local[:, spine])
+    assert moved == pytest.approx(share * total, abs=1e-6)

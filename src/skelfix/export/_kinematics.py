@@ -16,7 +16,9 @@ Conventions (documented for users in ``docs/visualisation.md``):
   orientations are given, which then set the twist. A joint with several children (pelvis, chest,
   wrist with thumb, head) points its first child exactly and takes the twist about that bone that
   best aligns the other children (the hip line for the pelvis, the shoulder line for the chest, the
-  thumb for the wrist).
+  thumb for the wrist). Without tracker orientations, half of such a joint's twist about its incoming
+  bone (``twist_share``) is handed to the single-child joint above it (spine, elbow, wrist), as a
+  spine or forearm twists along its length; no joint moves.
 * **Missing joints.** Where a joint or its first child is NaN the joint's local rotation holds its
   last value (its first value before the first valid frame); a NaN root holds its last position.
 """
@@ -181,6 +183,7 @@ def solve(
     rest: Rest = "tpose",
     lengths: Literal["calibrated", "exact"] = "calibrated",
     orientations: NDArray[np.float64] | None = None,
+    twist_share: float = 0.5,
 ) -> Kinematics:
     """Derive rest offsets and per-frame joint rotations from a motion's joint positions.
 
@@ -200,6 +203,11 @@ def solve(
     orientations
         Tracker joint orientations ``(n_frames, n_joints, 4)`` as ``w, x, y, z`` in camera space
         (Azure Kinect), used for the twist of single-child joints; NaN or zero rows are ignored.
+    twist_share
+        Without orientations, the share of a branching joint's twist (chest, wrist or hand: the
+        joints whose twist the shoulder line or the thumb define) handed down to the single-child
+        joint above it (spine, elbow or wrist), as a spine or forearm twists along its length.
+        0 keeps all the twist at the branching joint. Joint positions do not change.
 
     Returns
     -------
@@ -309,6 +317,16 @@ def solve(
         local[:, j] = loc
         glob[j] = base * Rotation.from_quat(loc)
 
+    check_param("export", "twist_share", twist_share,
+                isinstance(twist_share, int | float) and 0.0 <= twist_share <= 1.0, "a float in [0, 1]")
+    if quat_in is None and twist_share > 0:
+        _share_twist(local, sk.children, rest_dir, float(twist_share))
+        for j in sk.order:
+            p = sk.parents[j]
+            base = ident if p < 0 else glob[p]
+            assert base is not None
+            glob[j] = base * Rotation.from_quat(local[:, j])
+
     translations = None
     if lengths == "exact":
         translations = np.broadcast_to(offsets, (n, nj, 3)).copy()
@@ -366,6 +384,26 @@ def _rigid_clusters(children: tuple[tuple[int, ...], ...], ref_pos: NDArray[np.f
         for i, k in enumerate(kids[1:], start=1):
             if norms[i] >= 1e-9:  # a child on the joint keeps its table direction
                 rest_dir[k] = final[i]
+
+
+def _share_twist(local: NDArray[np.float64], children: tuple[tuple[int, ...], ...],
+                 rest_dir: NDArray[np.float64], share: float) -> None:
+    """Move ``share`` of each branching joint's twist to its single-child parent (in place).
+
+    For a joint ``j`` with one child ``c`` that has several children, the twist of ``c``'s local
+    rotation about the bone ``j -> c`` is split: ``j`` turns by ``share`` of it about that bone,
+    ``c`` by the rest. The bone ``j -> c`` lies on that axis, so no joint moves.
+    """
+    for j, kids in enumerate(children):
+        if len(kids) != 1 or len(children[kids[0]]) < 2:
+            continue
+        c = kids[0]
+        axis = rest_dir[c]
+        q = local[:, c]
+        theta = np.unwrap(2.0 * np.arctan2(q[:, :3] @ axis, q[:, 3]))
+        move = Rotation.from_rotvec(np.outer(theta * share, axis))
+        local[:, j] = _continuous((Rotation.from_quat(local[:, j]) * move).as_quat())
+        local[:, c] = _continuous((move.inv() * Rotation.from_quat(q)).as_quat())
 
 
 def _continuous(q: NDArray[np.float64]) -> NDArray[np.float64]:

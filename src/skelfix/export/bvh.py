@@ -71,6 +71,7 @@ def write_bvh(
     rest: Rest = "tpose",
     lengths: Literal["calibrated", "exact"] = "calibrated",
     orientations: NDArray[np.float64] | None = None,
+    twist_share: float = 0.5,
     precision: int = 6,
 ) -> list[Path]:
     """Write a motion as BVH with root translation and per-joint rotations.
@@ -87,7 +88,7 @@ def write_bvh(
         intrinsic, i.e. ``ZXY`` means ``R = Rz @ Rx @ Ry``.
     units
         Length unit of offsets and positions in the file.
-    axes, rest, lengths, orientations
+    axes, rest, lengths, orientations, twist_share
         See :func:`skelfix.export._kinematics.solve`. ``orientations`` (Azure Kinect joint
         orientations, ``w, x, y, z``) sets the twist of single-child joints.
     precision
@@ -132,7 +133,8 @@ def write_bvh(
     refuse_input_overwrite(motions, p)
     for m, t in zip(motions, targets, strict=True):
         refuse_input_overwrite([m], t)
-        kin = solve(m, axes=axes, rest=rest, lengths=lengths, orientations=orientations)
+        kin = solve(m, axes=axes, rest=rest, lengths=lengths, orientations=orientations,
+                    twist_share=twist_share)
         text = _bvh_text(kin, m.fps, order, _UNITS[units], precision)
         with atomic_write(t, "w", encoding="ascii", newline="\n") as f:
             f.write(text)

@@ -109,8 +109,14 @@ def gltf_document(
     lengths: Literal["calibrated", "exact"] = "calibrated",
     orientations: NDArray[np.float64] | None = None,
     bone_radius_m: float = 0.025,
+    twist_share: float = 0.5,
 ) -> tuple[dict[str, Any], bytes]:
-    """The glTF JSON document and its binary buffer for one or several bodies."""
+    """The glTF JSON document and its binary buffer for one or several bodies.
+
+    ``axes``, ``rest``, ``lengths``, ``orientations`` and ``twist_share`` are those of
+    :func:`skelfix.export._kinematics.solve`; ``meshes`` adds a cylinder per bone of radius
+    ``bone_radius_m`` (or 0.6 x the skeleton's segment radius where it has one).
+    """
     motions = [motion] if isinstance(motion, Motion) else list(motion)
     if not motions:
         raise ParameterError("glTF export needs at least one Motion; got an empty list.")
@@ -135,7 +141,7 @@ def gltf_document(
             {"attributes": {"POSITION": a_pos, "NORMAL": a_nrm}, "indices": a_idx, "material": 0}]})
     for b, m in enumerate(motions):
         kin = solve(m, axes=axes, rest=rest, lengths=lengths,
-                    orientations=orientations if len(motions) == 1 else None)
+                    orientations=orientations if len(motions) == 1 else None, twist_share=twist_share)
         t = np.asarray(kin.time - kin.time[0], dtype=np.float32)
         if len(t) > 1 and not (np.diff(t) > 0).all():
             raise ParameterError("glTF export: time stamps are too close to be stored as float32 seconds.")
