@@ -115,7 +115,10 @@ def render_frames(
     labels
         Panel titles.
     """
-    from PIL import Image, ImageDraw
+    try:
+        from PIL import Image, ImageDraw
+    except ImportError:
+        raise MissingDependencyError("pillow", "video", "Rendering video frames") from None
 
     w, h = int(size[0]), int(size[1])
     check_param("render", "size", size, w >= 64 and h >= 64, "(width, height) of at least 64 pixels each")
