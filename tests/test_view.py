@@ -259,3 +259,23 @@ def test_joint_pick_next_gap_orbit_zoom(browser_page):
     row_h = (tl["height"] - 14) / raw.n_joints
     page.mouse.click(tl["x"] + 30, tl["y"] + row_h * (raw.skeleton.index("KNEE_RIGHT") + 0.5))
     assert state(page, "joint") == raw.skeleton.index("KNEE_RIGHT")
+
+
+@pytest.mark.browser
+def test_expected_error_is_shown_on_its_fill(browser_page, take, tmp_path):
+    raw, rep = take
+    j, s, e = max(spans(np.asarray(rep.filled)), key=lambda x: x[2] - x[1])
+    path = write_page(raw, rep, tmp_path / "err.html", expected_errors={raw.joints[j]: [(s, e, 42.0)]})
+    page = browser_page[0].context.new_page()  # a second tab in the same browser
+    try:
+        errors: list[str] = []
+        page.on("pageerror", lambda err: errors.append(str(err)))
+        page.goto(path.as_uri())
+        page.select_option("#joint", str(j))
+        page.evaluate(f"const s = document.getElementById('frame'); s.value = {s}; "
+                      "s.dispatchEvent(new Event('input'))")
+        info = page.text_content("#frameinfo")
+        assert f"frame {s} " in info and "expected error 42 mm" in info
+        assert errors == []
+    finally:
+        page.close()
