@@ -213,3 +213,12 @@ def test_optical_mocap_skeleton_validates(tmp_path):
     skelfix.write(m, p)
     (rep,) = validate([p])
     assert rep["issues"]["numErrors"] == 0 and rep["issues"]["numWarnings"] == 0
+
+
+@pytest.mark.parametrize("writer", [write_glb, write_gltf])
+def test_never_overwrites_the_input(tmp_path, squat, writer):
+    src = tmp_path / "in.glb"
+    src.write_bytes(b"x")
+    with pytest.raises(skelfix.OverwriteError, match="input file"):
+        writer(squat.replace(meta={"source": str(src)}), src)
+    assert src.read_bytes() == b"x"

@@ -31,7 +31,7 @@ from .._errors import ParameterError
 from ..export._kinematics import Axes, Rest, _swing, solve
 from ..motion import Motion
 from . import FormatSpec, register
-from ._atomic import atomic_write
+from ._atomic import atomic_write, refuse_input_overwrite
 
 __all__ = ["write_glb", "write_gltf", "gltf_document"]
 
@@ -208,6 +208,12 @@ def gltf_document(
     return doc, blob
 
 
+def _refuse(motion: Motion | Sequence[Motion], path: str | os.PathLike[str]) -> None:
+    from pathlib import Path
+
+    refuse_input_overwrite([motion] if isinstance(motion, Motion) else list(motion), Path(path))
+
+
 def write_glb(motion: Motion | Sequence[Motion], path: str | os.PathLike[str], /, **options: Any) -> None:
     """Write a binary glTF (``.glb``); ``options`` as :func:`gltf_document`.
 
@@ -222,6 +228,7 @@ def write_glb(motion: Motion | Sequence[Motion], path: str | os.PathLike[str], /
     >>> p.read_bytes()[:4]
     b'glTF'
     """
+    _refuse(motion, path)
     doc, blob = gltf_document(motion, **options)
     js = json.dumps(doc, separators=(",", ":")).encode("utf-8")
     js += b" " * ((-len(js)) % 4)
@@ -236,6 +243,7 @@ def write_glb(motion: Motion | Sequence[Motion], path: str | os.PathLike[str], /
 
 def write_gltf(motion: Motion | Sequence[Motion], path: str | os.PathLike[str], /, **options: Any) -> None:
     """Write a JSON glTF (``.gltf``) with the buffer embedded as a base64 data URI."""
+    _refuse(motion, path)
     doc, blob = gltf_document(motion, **options)
     doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
     with atomic_write(path, "w", encoding="utf-8") as f:
