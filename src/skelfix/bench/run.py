@@ -64,6 +64,21 @@ class BenchmarkResult(list):  # type: ignore[type-arg]
         self.cases = list(cases)
 
 
+def _spread(seqs: Seq[Sequence], per_group: int) -> list[Sequence]:
+    """At most ``per_group`` sequences of each group, spread evenly over the group's file order."""
+    by_group: dict[str, list[Sequence]] = {}
+    for s in seqs:
+        by_group.setdefault(s.group, []).append(s)
+    keep: set[str] = set()
+    for members in by_group.values():
+        if len(members) <= per_group:
+            keep.update(s.id for s in members)
+        else:
+            idx = np.unique(np.round(np.linspace(0, len(members) - 1, per_group)).astype(int))
+            keep.update(members[i].id for i in idx)
+    return [s for s in seqs if s.id in keep]
+
+
 def causal_available() -> bool:
     """True when :func:`skelfix.stream.run_causal` exists in this installation."""
     try:
@@ -163,8 +178,8 @@ def run_benchmark(
         Seconds of the sequence kept on each side of a gap in the window that is filled
         (default 2).
     sequences_per_group
-        Use only the first N sequences of each group (default :data:`DEFAULTS`; ``quick``: 1;
-        0 = all).
+        Use only N sequences of each group, spread evenly over the group's files in path order
+        (the first and the last included; default :data:`DEFAULTS`; ``quick``: 1; 0 = all).
     groups
         Use only these groups.
     causal_methods
@@ -239,13 +254,7 @@ def run_benchmark(
     all_seqs = list(sequences)
     seqs = [s for s in all_seqs if groups is None or s.group in groups]
     if per_group is not None:
-        kept: dict[str, int] = {}
-        sel = []
-        for s in seqs:
-            if kept.get(s.group, 0) < per_group:
-                sel.append(s)
-                kept[s.group] = kept.get(s.group, 0) + 1
-        seqs = sel
+        seqs = _spread(seqs, per_group)
     if not seqs:
         raise ParameterError(f"bench found no sequences in the groups {list(groups or [])}.")
     by_id = {s.id: s for s in seqs}

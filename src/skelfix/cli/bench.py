@@ -48,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reps", type=int, help="gaps per sequence and setting (default 3; "
                    "BENCHMARK.md's 20 for a few methods)")
     p.add_argument("--sequences-per-group", type=int, metavar="N",
-                   help="use only the first N recordings of each group (default 4; 0 = all)")
+                   help="use N recordings of each group, spread over its files (default 4; 0 = all)")
     p.add_argument("--context-s", type=float, metavar="S",
                    help="seconds kept on each side of a gap in the filled window (default 2)")
     p.add_argument("--seed", type=int, default=0, help="placement seed (default 0)")
