@@ -9,7 +9,9 @@ Run::
     python benchmarks/fill_accuracy.py DATA_DIR [DATA_DIR ...] [--reps 10] [--methods ...]
 
 Prints, per group, pattern and gap length, the mean MED (mm) per method, the best interpolation
-(linear / pchip / spline), and the ratio of each bone-based method to it.
+(linear / pchip / spline), and the ratio of each bone-based method to it. A method may carry
+parameters (``"dsra[choose='paper']"``); a trailing ``+c`` also runs the bone-length constraint
+stage (:func:`skelfix.constrain.project_bone_lengths`) on its output, as ``skelfix.repair`` does.
 """
 
 from __future__ import annotations
@@ -24,9 +26,23 @@ import numpy as np
 from skelfix.bench.data import load
 from skelfix.bench.gaps import simulate_cases
 from skelfix.calibrate import bone_length_series
+from skelfix.constrain import project_bone_lengths
 from skelfix.filling import get_method
 
 INTERP = ("linear", "pchip", "spline")
+
+
+def _method(spec: str, params: dict[str, dict[str, object]]) -> object:
+    """``name`` or ``name[key=value;...]`` (python literals), plus any ``--param name.key=value``."""
+    import ast
+
+    spec = spec.removesuffix("+c")
+    name, _, rest = spec.partition("[")
+    kw = dict(params.get(spec, params.get(name, {})))
+    for item in filter(None, rest.rstrip("]").split(";")):
+        k, v = item.split("=", 1)
+        kw[k.strip()] = ast.literal_eval(v)
+    return get_method(name, **kw)
 
 
 def main() -> None:
@@ -68,12 +84,14 @@ def main() -> None:
         fillable = np.zeros(pos.shape[:2], dtype=bool)
         fillable[sl] = c.mask
         for meth in args.methods:
-            fm = get_method(meth, **params.get(meth, {}))
+            fm = _method(meth, params)
             t0 = _time.perf_counter()
             # only the case's own entries are filled (the recording's real gaps stay as they are)
             est = fm.fill_array(pos.copy(), s.truth.time, fillable=fillable, skeleton=s.truth.skeleton)
             secs[meth] += _time.perf_counter() - t0
             full = np.where(fillable[..., None], est, pos)
+            if meth.endswith("+c"):  # then the bone-length constraint stage, as skelfix.repair does
+                full = project_bone_lengths(full, fillable, s.truth.skeleton, lengths[s.id])
             got = full[sl][c.mask]
             err = np.linalg.norm(got - truth[sl][c.mask], axis=1) * 1000
             key = (s.group, c.pattern, c.gap_frames, meth)

@@ -97,3 +97,22 @@ def test_bad_parameters(kwargs, match):
     m = Motion(positions=_arm(2), time=[0, 1 / 30], skeleton=ARM)
     with pytest.raises(ParameterError, match=match):
         bone_lengths(m, **kwargs)
+
+
+def test_several_observed_children_share_the_correction():
+    """A head-like joint with three observed children: all four lengths are met where possible."""
+    sk = Skeleton.generic("star", ["neck", "head", "nose", "ear_l", "ear_r"], [-1, 0, 1, 1, 1])
+    head = np.array([0.0, 0.2, 0.0])
+    kids = np.array([[0.0, 0.25, 0.08], [0.07, 0.25, 0.0], [-0.07, 0.25, 0.0]])
+    pos = np.zeros((1, 5, 3))
+    pos[0, 1] = head
+    pos[0, 2:] = kids
+    lengths = np.r_[np.nan, np.linalg.norm(pos[0, 1:] - pos[0, [0, 1, 1, 1]], axis=1)]
+    bad = pos.copy()
+    bad[0, 1] += [0.02, -0.03, 0.01]
+    movable = np.zeros((1, 5), bool)
+    movable[0, 1] = True
+    out = project_bone_lengths(bad, movable, sk, lengths)
+    got = np.linalg.norm(out[0, 1:] - out[0, [0, 1, 1, 1]], axis=1)
+    np.testing.assert_allclose(got, lengths[1:], atol=1e-4)
+    np.testing.assert_allclose(out[0, 1], head, atol=1e-3)

@@ -4,7 +4,9 @@ This runs after filling and before smoothing. It works on any fill method's outp
 joint is moved, root outward, to the nearest point that has the calibrated length to its parent
 (which is observed or already corrected) and, when one of its children is an observed sample in
 that frame, the calibrated length to that child too (the nearest point on the circle where the two
-spheres meet). Observed samples, and samples that are not marked ``filled``, are never changed.
+spheres meet; with several observed children, a least-squares compromise of all those lengths,
+found by averaged projections onto the spheres). Observed samples, and samples that are not marked
+``filled``, are never changed.
 """
 
 from __future__ import annotations
@@ -13,13 +15,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._errors import check_param
-from .calibrate import bone_lengths as _calibrated_lengths
-from .motion import Motion
+from .calibrate import bone_length_series
+from .motion import Motion, observed_mask
 from .skeleton import Skeleton
 
 __all__ = ["bone_lengths", "project_bone_lengths"]
 
 _EPS = 1e-9
+#: averaged-projection steps for a joint pinned by several observed children
+_ITERATIONS = 30
 
 
 def _unit(v: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -78,10 +82,15 @@ def project_bone_lengths(
         if deg.any():
             u[deg] = _any_perpendicular(np.ones((int(deg.sum()), 3)) / np.sqrt(3))
         new = A + r1 * u
-        # an observed child pins the joint from the other side as well
+        # observed children pin the joint from the other side as well: with one, the nearest point
+        # of the circle where the two spheres meet; with several, that point refined by averaged
+        # projections onto every sphere (a least-squares compromise of all the lengths)
         kids = [c for c in skeleton.children[j] if np.isfinite(lengths[c])]
         kids.sort(key=lambda c: -lengths[c])
         pinned = np.zeros(rows.size, dtype=bool)
+        n_pins = np.zeros(rows.size, dtype=int)
+        for c in kids:
+            n_pins += fixed[rows, c]
         for c in kids:
             sel = fixed[rows, c] & ~pinned
             if not sel.any():
@@ -106,7 +115,35 @@ def project_bone_lengths(
             res = np.where(ok[:, None], res, new[sel])
             new[sel] = res
             pinned |= sel
+        multi = np.flatnonzero(n_pins > 1)
+        if multi.size:
+            anchors = [(A[multi], np.full(multi.size, True), r1)]
+            for c in kids:
+                anchors.append((out[rows[multi], c], fixed[rows[multi], c], float(lengths[c])))
+            y = new[multi]
+            for _ in range(_ITERATIONS):
+                acc = np.zeros_like(y)
+                cnt = np.zeros(multi.size)
+                for P, use, r in anchors:
+                    u_, d_ = _unit(y - P)
+                    u_ = np.where((d_ > _EPS)[:, None], u_, 0.0)
+                    acc += np.where(use[:, None], P + r * u_, 0.0)
+                    cnt += use
+                y = acc / cnt[:, None]
+            new[multi] = y
         out[rows, j] = new
+    return out
+
+
+def _unfilled_lengths(motion: Motion) -> NDArray[np.float64]:
+    """:func:`skelfix.calibrate.bone_lengths` over the observed samples skelfix did not write."""
+    pos = np.array(motion.positions, copy=True)
+    pos[~observed_mask(motion) | np.asarray(motion.filled)] = np.nan
+    series = bone_length_series(pos, motion.skeleton.parents)
+    out = np.full(motion.n_joints, np.nan)
+    have = np.isfinite(series).any(axis=0)
+    if have.any():
+        out[have] = np.nanmedian(series[:, have], axis=0)
     return out
 
 
@@ -124,8 +161,8 @@ def bone_lengths(
     motion
         Input (typically the output of :func:`skelfix.fill`); not modified.
     lengths
-        ``(n_joints,)`` length (m) of the bone ending at each joint; default
-        :func:`skelfix.calibrate.bone_lengths` over the observed, unfilled samples.
+        ``(n_joints,)`` length (m) of the bone ending at each joint; default: the median over
+        the observed samples skelfix did not write (as :func:`skelfix.calibrate.bone_lengths`).
     only_filled
         Only samples marked ``filled`` may move (default and recommended). False lets every sample
         move, observed ones included.
@@ -152,8 +189,7 @@ def bone_lengths(
     """
     check_param("bone_lengths", "only_filled", only_filled, isinstance(only_filled, bool), "a bool")
     if lengths is None:
-        base = motion.replace(positions=np.where(motion.filled[..., None], np.nan, motion.positions))
-        lengths = _calibrated_lengths(base)
+        lengths = _unfilled_lengths(motion)
     lengths = np.asarray(lengths, dtype=np.float64)
     check_param("bone_lengths", "lengths", lengths.shape, lengths.shape == (motion.n_joints,),
                 f"an array of shape ({motion.n_joints},)")

@@ -275,7 +275,7 @@ class DSRA(FillMethod):
     needs_hierarchy = True
 
     choose: Literal["blend", "best", "paper"] = "blend"
-    candidates: tuple[str, ...] = ("static", "hermite", "spline", "pchip", "paper")
+    candidates: tuple[str, ...] = ("static", "hermite", "spline", "pchip")
     frame: Frame = "world"
     extra_frames: tuple[Frame, ...] = ("torso",)
     length: Length = "edges"
@@ -284,7 +284,7 @@ class DSRA(FillMethod):
     weight_static: float = 0.5
     weight_dynamic: float = 0.5
     n_fit: int = 4
-    short_max_frames: int = 12
+    short_max_frames: int = 14
     short_select: bool = True
     short_world_weight: float = 0.5
     short_tangent_frames: int = 1
