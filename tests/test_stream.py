@@ -114,27 +114,41 @@ def test_observed_frames_pass_through_untouched():
 
 
 # -- extrapolation and blending -----------------------------------------------------------------
+@pytest.mark.parametrize("model", ["bone", "mixed"])
 @pytest.mark.parametrize("k", [0, 3])
-def test_long_gap_is_extrapolated_then_blended_without_jump(k):
+def test_long_gap_is_extrapolated_then_blended_without_jump(k, model):
     truth = synthetic(120, seed=3)
     m = cut(truth, [(7, 40, 70)])                           # 1 s gap of WRIST_LEFT
-    out = run_causal(m, lookahead=k, method="linear", max_gap_s=2.0, blend_frames=4)
+    out = run_causal(m, lookahead=k, method="linear", max_gap_s=2.0, blend_frames=4, model=model)
     assert out.filled[40:70, 7].all()
     assert np.isfinite(out.positions[40:70, 7]).all()
-    # extrapolated at the learned bone length from the (observed) parent
-    bone = np.linalg.norm(out.positions[40:70 - k, 7] - out.positions[40:70 - k, 6], axis=1)
-    true_len = np.linalg.norm(truth.positions[0, 7] - truth.positions[0, 6])
-    np.testing.assert_allclose(bone, true_len, rtol=1e-6)
+    if model == "bone":
+        # extrapolated at the learned bone length from the (observed) parent
+        bone = np.linalg.norm(out.positions[40:70 - k, 7] - out.positions[40:70 - k, 6], axis=1)
+        true_len = np.linalg.norm(truth.positions[0, 7] - truth.positions[0, 6])
+        np.testing.assert_allclose(bone, true_len, rtol=1e-6)
     # no jump: the largest step across the whole stretch is like the motion's own steps
     steps = np.linalg.norm(np.diff(out.positions[35:80, 7], axis=0), axis=1)
     true_steps = np.linalg.norm(np.diff(truth.positions[35:80, 7], axis=0), axis=1)
     assert steps.max() < 3 * true_steps.max()
 
 
+@pytest.mark.parametrize("model", ["bone", "mixed"])
+def test_extrapolated_joint_moves_with_the_body(model):
+    """A whole body walking at 1 m/s: a lost wrist must come along, not stay behind."""
+    m = synthetic(120, seed=6)
+    walk = np.zeros((120, 1, 3))
+    walk[:, 0, 0] = m.time * 1.0
+    m = cut(m.replace(positions=m.positions + walk), [(7, 40, 70)])
+    out = run_causal(m, lookahead=0, method="linear", max_gap_s=2.0, model=model)
+    lag = out.positions[69, 7, 0] - out.positions[69, 6, 0]       # wrist relative to elbow, in x
+    assert abs(lag) < 0.35                                        # a held wrist would be 1 m behind
+
+
 def test_first_extrapolated_frames_follow_the_motion():
     truth = synthetic(120, seed=4)
     m = cut(truth, [(13, 50, 80)])
-    out = run_causal(m, lookahead=0, method="linear", max_gap_s=2.0)
+    out = run_causal(m, lookahead=0, method="linear", max_gap_s=2.0, model="bone")
     err = np.linalg.norm(out.positions[50:53, 13] - truth.positions[50:53, 13], axis=1)
     hold = np.linalg.norm(truth.positions[49, 13] - truth.positions[50:53, 13], axis=1)
     assert (err <= hold + 1e-12).all()     # better than holding the last value
@@ -247,6 +261,9 @@ def test_run_causal_keeps_frames_and_records_history():
     ({"history": 1}, "'history' parameter of Compensator must be an int >= 2"),
     ({"max_gap_s": 0}, "'max_gap_s' parameter"),
     ({"min_confidence": 2}, "'min_confidence' parameter"),
+    ({"model": "kalman"}, "'model' parameter of Compensator must be 'bone', 'position' or 'mixed'"),
+    ({"fit_frames": 1}, "'fit_frames' parameter"),
+    ({"handover_s": 0}, "'handover_s' parameter"),
     ({"method": "nope"}, "'method' parameter of fill must be one of"),
     ({"method": "linear", "bogus": 1}, "has no parameter"),
 ])

@@ -184,6 +184,9 @@ class _Body:
         self.ex_vel = np.zeros((j, 3))              # angular (rad/s) or linear (m/s) velocity
         self.ex_acc = np.zeros((j, 3))
         self.ex_len = np.full(j, np.nan)
+        self.ex_pbase = np.full((j, 3), np.nan)     # parent bone's unit direction at the start
+        self.ex_qbase = np.full((j, 3), np.nan)     # position model (model="mixed")
+        self.ex_qvel = np.zeros((j, 3))
         self.ramp_first = np.full(j, -1, dtype=np.int64)   # first frame of the ramp into a fill
         self.blend_left = np.zeros(j, dtype=np.int64)       # post-return blend frames left
         self.blend_total = np.zeros(j, dtype=np.int64)
@@ -246,6 +249,18 @@ class Compensator:
         over when an extrapolation starts (2..9).
     acceleration
         Fit the angular acceleration too (needs at least 5 frames); False: velocity only.
+    model
+        The dynamic model of a lost joint: ``"bone"`` (its bone turns on about the repaired parent
+        at the learned length), ``"position"`` (its own position moves on with its velocity) or
+        ``"mixed"`` (default): the position model at first, handing over to the bone model with
+        time constant ``handover_s`` (the joint's own velocity is the better guess for the first
+        frames; the bone, which moves with the body, for the later ones).
+    handover_s
+        Time constant (s) of the hand-over of ``model="mixed"`` (default 0.15).
+    relative
+        Extrapolate a bone's motion relative to its parent bone (the parent bone's turn since the
+        gap began, taken from the parent's repaired positions, is applied on top); False: in the
+        camera frame.
     blend_frames
         Observed frames after a return over which a left-over extrapolation offset is blended out.
         0 disables the blend (the output then jumps to the observed value).
@@ -290,6 +305,9 @@ class Compensator:
         damping_s: float | None = 0.1,
         fit_frames: int = 8,
         acceleration: bool = False,
+        model: str = "mixed",
+        handover_s: float = 0.15,
+        relative: bool = False,
         blend_frames: int = 3,
         leave_after_s: float = 0.5,
         bone_lengths: ArrayLike | None = None,
@@ -317,6 +335,10 @@ class Compensator:
         check_param(fn, "fit_frames", fit_frames, isinstance(fit_frames, (int, np.integer))
                     and not isinstance(fit_frames, bool) and 2 <= fit_frames <= _OUT_KEEP,
                     f"an int in 2..{_OUT_KEEP}")
+        check_param(fn, "model", model, model in ("bone", "position", "mixed"),
+                    "'bone', 'position' or 'mixed'")
+        check_param(fn, "handover_s", handover_s,
+                    isinstance(handover_s, (int, float)) and handover_s > 0, "a float > 0")
         check_param(fn, "leave_after_s", leave_after_s,
                     isinstance(leave_after_s, (int, float)) and leave_after_s > 0, "a float > 0")
         self.skeleton = skeleton
@@ -330,6 +352,9 @@ class Compensator:
         self.blend_frames = int(blend_frames)
         self.fit_frames = int(fit_frames)
         self.acceleration = bool(acceleration)
+        self.relative = bool(relative)
+        self.model = model
+        self.handover_s = float(handover_s)
         self.leave_after_s = float(leave_after_s)
         nj = skeleton.n_joints
         if bone_lengths is not None:
@@ -611,7 +636,14 @@ class Compensator:
         s.ex_t0[j] = times[-1]
         s.ex_vel[j] = 0.0
         s.ex_acc[j] = 0.0
-        if p >= 0 and np.isfinite(s.out_pos[ring[-1], p, 0]):
+        if self.model == "mixed":
+            s.ex_qbase[j] = hist[-1]
+            rows = np.flatnonzero(okj[:-1])
+            s.ex_qvel[j] = 0.0
+            if rows.size:
+                tau = times[rows] - times[-1]
+                s.ex_qvel[j] = (tau @ (hist[rows] - hist[-1])) / float(tau @ tau)
+        if self.model != "position" and p >= 0 and np.isfinite(s.out_pos[ring[-1], p, 0]):
             par = s.out_pos[ring, p]
             d = hist - par
             n = np.sqrt(np.einsum("ij,ij->i", d, d))
@@ -623,9 +655,25 @@ class Compensator:
             s.ex_base[j] = u[-1]
             bl = s.bone_lengths()[j]
             s.ex_len[j] = bl if np.isfinite(bl) else n[-1]
+            s.ex_pbase[j] = np.nan
+            g = int(self._parents[p])
+            pu = None
+            if self.relative and g >= 0:
+                gp = s.out_pos[ring, g]
+                pd = par - gp
+                pn = np.sqrt(np.einsum("ij,ij->i", pd, pd))
+                pok = np.isfinite(pd[:, 0]) & (pn > 1e-9)
+                if pok[-1]:
+                    pu = pd / np.where(pok, pn, 1.0)[:, None]
+                    s.ex_pbase[j] = pu[-1]
+                    ok &= pok
             rows = np.flatnonzero(ok[:-1])
             if rows.size:
                 y = _rotvecs_from(u[-1], u[rows])
+                if pu is not None:
+                    # the bone's own motion relative to its parent bone: the parent's turn is
+                    # applied afterwards from the parent's repaired position in each frame
+                    y = y - _rotvecs_from(pu[-1], pu[rows])
                 self._fit(s, j, times[rows] - times[-1], y)
         else:
             s.ex_mode[j] = 2
@@ -664,7 +712,19 @@ class Compensator:
             if not np.isfinite(pos[p, 0]):
                 return None
             u = _rotate(s.ex_base[j], step)
-            return pos[p] + s.ex_len[j] * u
+            pb = s.ex_pbase[j]
+            if np.isfinite(pb[0]):
+                g = int(self._parents[p])
+                pd = pos[p] - pos[g]
+                pn = math.sqrt(float(pd @ pd))
+                if np.isfinite(pn) and pn > 1e-9:
+                    u = _rotate(u, _rotvecs_from(pb, (pd / pn)[None, :])[0])
+            b = pos[p] + s.ex_len[j] * u
+            if self.model == "mixed":
+                q = s.ex_qbase[j] + s.ex_qvel[j] * g
+                wb = 1.0 - math.exp(-tau / self.handover_s)
+                return wb * b + (1.0 - wb) * q
+            return b
         if s.ex_mode[j] == 2:
             return s.ex_base[j] + step
         return None
