@@ -13,10 +13,10 @@ How it works, per body:
   that window exactly as :func:`skelfix.fill` would (same ``fillable`` mask, same ``fill_array``
   call) and frame ``e``'s row is taken: the online output then equals the offline repair of the
   same window;
-* a missing joint whose gap is not closed inside the look-ahead is **extrapolated** with the
-  dynamic model: the bone's angular velocity and acceleration relative to its parent, estimated
-  from the last emitted frames, at the bone length learned so far (a joint without a usable parent
-  extrapolates its position with its own velocity). Velocity and acceleration are damped with time
+* a missing joint whose gap is not closed inside the look-ahead is **extrapolated** with a
+  dynamic model fitted over the last emitted frames: by default (``model="mixed"``) the joint's
+  own velocity at first, handing over to the bone's angular velocity about its repaired parent at
+  the bone length learned so far (the paper's dynamic estimate). Velocities fade with time
   constant ``damping_s`` so a long gap does not spin the limb away;
 * when such a gap closes inside the look-ahead, the output ramps linearly from the extrapolation to
   the window fill over the frames left before the joint returns; when it closes with no frame left
