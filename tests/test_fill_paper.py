@@ -6,13 +6,12 @@ import numpy as np
 import pytest
 
 import skelfix
+from conftest import shared
 from skelfix import Motion, ParameterError, Skeleton
 from skelfix.filling import fill, fillable_mask, get_method
 from skelfix.filling.dsra import DSRA, fit_degree_press, pseudo_gaps, weighted_polyfit
 from skelfix.filling.dynamic import Dynamic
 from skelfix.filling.static import Static
-
-from conftest import shared
 
 FPS = 30.0
 

@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 
 import skelfix
+from conftest import shared
 from skelfix import Motion, ParameterError, skeletons
 from skelfix.cli import main
 from skelfix.pipeline import Report, repair
-
-from conftest import shared
 
 FPS = 30.0
 

@@ -193,7 +193,8 @@ def bone_lengths(
     lengths = np.asarray(lengths, dtype=np.float64)
     check_param("bone_lengths", "lengths", lengths.shape, lengths.shape == (motion.n_joints,),
                 f"an array of shape ({motion.n_joints},)")
-    movable = np.asarray(motion.filled) if only_filled else np.ones(motion.filled.shape, bool)
+    filled = np.asarray(motion.filled, dtype=bool)
+    movable = filled if only_filled else np.ones(filled.shape, dtype=bool)
     out = project_bone_lengths(motion.positions, movable, motion.skeleton, lengths)
     moved = int((np.abs(out - motion.positions) > 0).any(axis=2).sum())
     return motion.replace(positions=out, op="constrain",

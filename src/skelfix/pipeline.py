@@ -241,7 +241,7 @@ def repair(
                             **_span(s["joint"], s["start"], s["stop"], time)})
     filled_spans = []
     left_spans = []
-    fill_params = next((h["params"] for h in reversed(out.history) if h["op"] == "fill"), {})
+    fill_params: Mapping[str, Any] = next((h["params"] for h in reversed(out.history) if h["op"] == "fill"), {})
     mname = str(fill_params.get("method", method))
     dt = float(np.median(np.diff(time))) if n > 1 else 0.0
     for j in range(motion.n_joints):

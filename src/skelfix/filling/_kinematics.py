@@ -125,7 +125,7 @@ def torso_axes(positions: NDArray[np.float64], time: NDArray[np.float64], skelet
     lat = lats[0]
     if len(lats) > 1:  # mean of the available pairs (np.nanmean warns on all-NaN rows)
         stack = np.stack(lats)
-        okk = np.isfinite(stack).all(axis=2)
+        okk: NDArray[np.bool_] = np.asarray(np.isfinite(stack).all(axis=2))
         cnt = okk.sum(axis=0)
         summed = np.where(okk[..., None], stack, 0.0).sum(axis=0)
         with np.errstate(invalid="ignore", divide="ignore"):

@@ -62,7 +62,7 @@ def weighted_polyfit(x: NDArray[np.float64], y: NDArray[np.float64], w: NDArray[
     V = np.vander(x, degree + 1, increasing=True)
     sw = np.sqrt(w)
     coef, *_ = np.linalg.lstsq(V * sw[:, None], (y.T * sw).T, rcond=None)
-    return coef
+    return np.asarray(coef, dtype=np.float64)
 
 
 def fit_degree_press(x: NDArray[np.float64], y: NDArray[np.float64], w: NDArray[np.float64],
