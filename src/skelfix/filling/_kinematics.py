@@ -186,6 +186,18 @@ class BoneGap:
     frames: NDArray[np.float64] | None = None
     #: the same gap seen in other local frames (``extra_frames`` of :func:`bone_fill`)
     alt: dict[str, BoneGap] | None = None
+    #: per-window memo shared by the frames and pseudo-gaps of one gap (world-coordinate curves do
+    #: not depend on the frame)
+    cache: dict[tuple[str, bytes, bytes], NDArray[np.float64]] | None = None
+
+    def world_curve(self, kind: str, make: Callable[[], NDArray[np.float64]]) -> NDArray[np.float64]:
+        """``make()`` memoised by ``kind`` and this gap's known/gap masks."""
+        if self.cache is None:
+            return make()
+        key = (kind, self.known.tobytes(), self.gap.tobytes())
+        if key not in self.cache:
+            self.cache[key] = make()
+        return self.cache[key]
 
     def to_primary(self, other: BoneGap, d: NDArray[np.float64]) -> NDArray[np.float64]:
         """Gap-frame directions ``d`` given in ``other``'s frame, expressed in this one's."""
@@ -206,7 +218,7 @@ class BoneGap:
         alt = None if self.alt is None else {k: v.hide(start, stop) for k, v in self.alt.items()}
         return BoneGap(tau=self.tau - self.tau[start - 1], dirs=np.where(known[:, None], self.dirs, np.nan),
                        known=known, gap=gap, i0=start - 1, i1=stop, spline=None, joint_w=jw,
-                       parent_w=self.parent_w, frames=self.frames, alt=alt)
+                       parent_w=self.parent_w, frames=self.frames, alt=alt, cache=self.cache)
 
 
 Estimator = Callable[[BoneGap], NDArray[np.float64]]
@@ -390,7 +402,7 @@ def bone_fill(
             jw[~known] = np.nan
             bg = BoneGap(tau=time[a:b] - time[s - 1], dirs=np.where(known[:, None], dirs, np.nan),
                          known=known, gap=gap, i0=i0, i1=i1, spline=spl, joint_w=jw,
-                         parent_w=est[a:b, p], frames=F)
+                         parent_w=est[a:b, p], frames=F, cache={})
             if extra_frames:
                 bg.alt = {}
                 for fr in extra_frames:
@@ -403,7 +415,7 @@ def bone_fill(
                         continue
                     bg.alt[fr] = BoneGap(tau=bg.tau, dirs=np.where(k2[:, None], d2, np.nan),
                                          known=k2, gap=gap, i0=i0, i1=i1, joint_w=jw,
-                                         parent_w=bg.parent_w, frames=F2)
+                                         parent_w=bg.parent_w, frames=F2, cache=bg.cache)
             d = _normalize(np.asarray(estimator(bg), dtype=np.float64))
             if not np.isfinite(d).all():
                 spline_fill_gap(est, time, j, s, e, max(C, 4))
@@ -493,7 +505,8 @@ def world_pchip_dirs(bg: BoneGap) -> NDArray[np.float64]:
     k = bg.known
     if int(k.sum()) < 2:
         return static_dirs(bg)
-    w = PchipInterpolator(bg.tau[k], bg.joint_w[k], axis=0)(bg.tau[bg.gap])
+    jw = bg.joint_w
+    w = bg.world_curve("pchip", lambda: PchipInterpolator(bg.tau[k], jw[k], axis=0)(bg.tau[bg.gap]))
     return np.einsum("nkc,nk->nc", bg.frames[bg.gap], w - bg.parent_w[bg.gap])
 
 
@@ -508,7 +521,8 @@ def world_spline_dirs(bg: BoneGap) -> NDArray[np.float64]:
     k = bg.known
     if int(k.sum()) < 4:
         return static_dirs(bg)
-    w = CubicSpline(bg.tau[k], bg.joint_w[k], axis=0)(bg.tau[bg.gap])
+    jw = bg.joint_w
+    w = bg.world_curve("spline", lambda: CubicSpline(bg.tau[k], jw[k], axis=0)(bg.tau[bg.gap]))
     v = w - bg.parent_w[bg.gap]
     return np.einsum("nkc,nk->nc", bg.frames[bg.gap], v)
 
