@@ -152,6 +152,21 @@ def _fillable(missing: NDArray[np.bool_], time: NDArray[np.float64], max_gap_s: 
     return out
 
 
+def _runs_through(mask: NDArray[np.bool_], k: int) -> NDArray[np.bool_]:
+    """Only the runs of True (per column) that contain row ``k``."""
+    out = np.zeros_like(mask)
+    n = mask.shape[0]
+    for c in np.flatnonzero(mask[k]).tolist():
+        col = mask[:, c]
+        a, b = k, k + 1
+        while a > 0 and col[a - 1]:
+            a -= 1
+        while b < n and col[b]:
+            b += 1
+        out[a:b, c] = True
+    return out
+
+
 def _median(x: NDArray[np.float64]) -> float:
     """``float(np.median(x))`` of a 1-D array, without np.median's overhead (same value)."""
     s = np.sort(x)
@@ -546,10 +561,11 @@ class Compensator:
                 pw = s.pos[idx]
                 tw = s.time[idx]
                 if self._per_joint:
-                    # each joint is filled from its own samples only: the rows of the joints not
-                    # missing at e cannot change frame e's result, so only those are asked for
+                    # each joint is filled from its own samples only: the other joints and the
+                    # other gaps of the same joint cannot change frame e's result, so only the
+                    # gaps through frame e are asked for
                     fillable = np.zeros_like(ow)
-                    fillable[:, cand] = _fillable(~ow[:, cand], tw, self.max_gap_s)
+                    fillable[:, cand] = _runs_through(_fillable(~ow[:, cand], tw, self.max_gap_s), k)
                 else:
                     fillable = _fillable(~ow, tw, self.max_gap_s)
                 if fillable[k].any():
@@ -696,28 +712,30 @@ class Compensator:
 
     def _extrapolate(self, s: _Body, j: int, t: float, pos: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """Position of joint ``j`` at time ``t`` from its dynamic model (``pos``: this frame so far)."""
-        tau = t - s.ex_t0[j]
+        tau = float(t - s.ex_t0[j])
         if self.max_gap_s is not None and tau > self.max_gap_s + 1e-9:
             return None
         if self.damping_s is None:
             g, h = tau, 0.5 * tau * tau
         else:
             d = self.damping_s
-            x = np.exp(-tau / d)
-            g = d * (1.0 - x)                        # integral of exp(-s/d)
+            g = d * (1.0 - math.exp(-tau / d))       # integral of exp(-s/d)
             h = d * (tau - g)                        # double integral of exp(-s/d)
-        step = s.ex_vel[j] * g + s.ex_acc[j] * h
-        if s.ex_mode[j] == 1:
+        mode = s.ex_mode[j]
+        if mode == 1:
             p = int(self._parents[j])
-            if not np.isfinite(pos[p, 0]):
+            if not math.isfinite(pos[p, 0]):
                 return None
+            step = s.ex_vel[j] * g
+            if self.acceleration:
+                step = step + s.ex_acc[j] * h
             u = _rotate(s.ex_base[j], step)
             pb = s.ex_pbase[j]
-            if np.isfinite(pb[0]):
-                g = int(self._parents[p])
-                pd = pos[p] - pos[g]
+            if self.relative and math.isfinite(pb[0]):
+                gp = int(self._parents[p])
+                pd = pos[p] - pos[gp]
                 pn = math.sqrt(float(pd @ pd))
-                if np.isfinite(pn) and pn > 1e-9:
+                if math.isfinite(pn) and pn > 1e-9:
                     u = _rotate(u, _rotvecs_from(pb, (pd / pn)[None, :])[0])
             b = pos[p] + s.ex_len[j] * u
             if self.model == "mixed":
@@ -725,6 +743,7 @@ class Compensator:
                 wb = 1.0 - math.exp(-tau / self.handover_s)
                 return wb * b + (1.0 - wb) * q
             return b
+        step = s.ex_vel[j] * g + s.ex_acc[j] * h
         if s.ex_mode[j] == 2:
             return s.ex_base[j] + step
         return None
