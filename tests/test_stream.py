@@ -133,6 +133,24 @@ def test_long_gap_is_extrapolated_then_blended_without_jump(k, model):
     assert steps.max() < 3 * true_steps.max()
 
 
+@pytest.mark.parametrize(("k", "blend", "n_blended"), [
+    (0, 3, 3),     # purely causal: the offset left at the return fades over 3 observed frames
+    (0, 0, 0),     # blending off: the output jumps to the observation
+    (3, 3, 0),     # look-ahead: the ramp inside the gap already arrives at the observation
+])
+def test_return_from_extrapolation(k, blend, n_blended):
+    truth = synthetic(120, seed=8)
+    m = cut(truth, [(7, 40, 60)])
+    out = run_causal(m, lookahead=k, method="linear", max_gap_s=2.0, blend_frames=blend)
+    after = slice(60, 70)
+    changed = ~np.all(out.positions[after, 7] == m.positions[after, 7], axis=1)
+    assert changed.tolist() == [True] * n_blended + [False] * (10 - n_blended)
+    assert out.filled[after, 7].tolist() == changed.tolist()
+    if n_blended:
+        off = np.linalg.norm(out.positions[60:60 + n_blended, 7] - m.positions[60:60 + n_blended, 7], axis=1)
+        assert (np.diff(off) < 0).all()            # the offset shrinks frame by frame
+
+
 @pytest.mark.parametrize("model", ["bone", "mixed"])
 def test_extrapolated_joint_moves_with_the_body(model):
     """A whole body walking at 1 m/s: a lost wrist must come along, not stay behind."""

@@ -526,11 +526,8 @@ class Compensator:
         s.n_out = e + 1
         self.stats["emitted"] += 1
         nj = obs_e.shape[0]
-        if obs_e.all() and not s.blend_left.any():
+        if obs_e.all() and not s.blend_left.any() and not s.ex_active.any():
             pos = s.pos[i].copy()
-            if s.ex_active.any():
-                s.ex_active[:] = False
-                s.ramp_first[:] = -1
             self._push_out(s, pos, t)
             self.stats["fast"] += 1
             z = np.zeros(nj, dtype=bool)
@@ -585,8 +582,9 @@ class Compensator:
         for j in self._order[todo[self._order]].tolist():
             if obs_e[j]:
                 if s.ex_active[j]:
-                    # the joint returned while still extrapolating: blend the offset out
-                    if self.blend_frames > 0:
+                    # the joint returned while still extrapolating (no ramp into a fill was
+                    # possible): blend the offset out over the next observed frames
+                    if self.blend_frames > 0 and s.ramp_first[j] < 0:
                         ex = self._extrapolate(s, j, t, pos)
                         if ex is not None:
                             s.blend_delta[j] = ex - pos[j]
@@ -594,8 +592,6 @@ class Compensator:
                             s.blend_total[j] = self.blend_frames
                             blending[j] = True
                     s.ex_active[j] = False
-                    s.ramp_first[j] = -1
-                elif s.ramp_first[j] >= 0:
                     s.ramp_first[j] = -1
                 if blending[j]:
                     n_left = int(s.blend_left[j])
