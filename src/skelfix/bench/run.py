@@ -46,7 +46,7 @@ QUICK: dict[str, Any] = {
 #: defaults of a full run, chosen so that every registered method on the shared recordings
 #: finishes in under 20 minutes on 2 cores (docs/benchmarks.md has the measured time)
 DEFAULTS: dict[str, Any] = {
-    "reps": 3,
+    "reps": 5,
     "sequences_per_group": 4,
     "context_s": 2.0,
 }

@@ -45,7 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="methods run in causal mode, or 'all' (default dsra: with look-ahead 0 the "
                    "stream compensator extrapolates and does not use the fill method)")
     p.add_argument("--groups", type=_csv(str), metavar="G,G", help="only these groups")
-    p.add_argument("--reps", type=int, help="gaps per sequence and setting (default 3; "
+    p.add_argument("--reps", type=int, help="gaps per sequence and setting (default 5; "
                    "BENCHMARK.md's 20 for a few methods)")
     p.add_argument("--sequences-per-group", type=int, metavar="N",
                    help="use N recordings of each group, spread over its files (default 4; 0 = all)")
