@@ -173,3 +173,23 @@ def test_cli_repair_errors_are_one_line(tmp_path, capsys, argv, message):
     assert code == 1
     assert message in err and "\n" not in err and "Traceback" not in err
     assert not (tmp_path / "o.json").exists()
+
+
+def test_cli_repair_every_body_of_a_multi_body_file(tmp_path, capsys):
+    a = _with_problems(_walker()).replace(meta={"body_id": 1})
+    b = _walker().replace(meta={"body_id": 2})
+    pb = np.array(b.positions, copy=True)
+    pb[50:54, 3] = np.nan
+    b = b.replace(positions=pb)
+    src = tmp_path / "two.json"
+    skelfix.write([a, b], src)
+    out = tmp_path / "two_fixed.json"
+    rep = tmp_path / "two_report.json"
+    assert main(["repair", str(src), "-o", str(out), "--report", str(rep)]) == 0
+    said = capsys.readouterr().out
+    assert "body 1:" in said and "body 2:" in said
+    got = skelfix.read(out)
+    assert isinstance(got, list) and len(got) == 2
+    doc = json.loads(rep.read_text())
+    assert [bd["totals"]["filled"] for bd in doc["bodies"]] == [15, 4]
+    assert np.isfinite(got[1].positions[50:54, 3]).all()
