@@ -7,7 +7,8 @@ the suffix of OUT (see 'skelfix convert --help'); OUT may not be the input file.
 Examples:
   skelfix repair squat.csv.gz -o squat_fixed.json --report squat_report.json
   skelfix repair take.json -o take.bvh --method dsra --max-gap-s 0.5 --smooth one_euro
-  skelfix repair take.json -o fixed.json --reasons all --param weight_static=1.0
+  skelfix repair take.json -o fixed.json --reasons all
+  skelfix repair take.json -o paper.json --param choose=paper     # the paper's Step 7 as written
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", metavar="OUT", required=True,
                    help="where to write the repaired recording (format from the suffix)")
     p.add_argument("--method", default="dsra",
-                   help="fill method (default dsra; see 'skelfix bench --help' for the list)")
+                   help="fill method: dsra (default), static, dynamic, linear, pchip, spline, "
+                   "or any other registered method")
     p.add_argument("--max-gap-s", type=float, default=1.0, metavar="S",
                    help="longest gap to fill, seconds (default 1.0); 0 = no limit")
     p.add_argument("--report", metavar="R.json", default=None,
