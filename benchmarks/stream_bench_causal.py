@@ -39,10 +39,16 @@ def main() -> None:
     ap.add_argument("--json", default=None, help="also write the records to this file")
     args = ap.parse_args()
 
-    skelfix.stream.run_causal = functools.partial(skelfix.stream.run_causal, lookahead=args.lookahead)
+    orig = skelfix.stream.run_causal
+
+    @functools.wraps(orig)
+    def at_k(motion, /, *, lookahead=0, **kw):    # the bench passes lookahead=0: replace it
+        return orig(motion, lookahead=args.lookahead, **kw)
+
+    skelfix.stream.run_causal = at_k
     res = run_benchmark(args.data, methods=args.methods, gap_frames=args.gaps, patterns=args.patterns,
                         modes=["two-sided", "causal"], reps=args.reps, seed=args.seed,
-                        sequences_per_group=0)
+                        sequences_per_group=0, causal_methods="all")
     recs = list(res)
     by = {(r["method"], r["group"], r["pattern"], r["gap_frames"], r["mode"]): r for r in recs}
     print(f"causal mode with lookahead {args.lookahead}; {res.meta['n_cases']} gap cases")
