@@ -255,3 +255,20 @@ def test_markdown_bolds_the_best_fully_filled_method_and_gives_ratios():
     cells = [c.strip() for c in row.strip("|").split("|")]
     # columns: pattern, gap, n, then baselines first (linear, spline), then ours (dsra, static)
     assert cells[3:] == ["20.0 (2.00×)", "10.0 (1.00×)", "**5.0 (0.50×)**", "1.0 (50% filled)"]
+
+
+@pytest.mark.parametrize(("lookahead", "causal_methods", "expected"), [
+    (0, None, {"linear"}),
+    (0, ("spline",), {"spline"}),
+    (0, "all", {"linear", "spline"}),
+    (2, None, {"linear", "spline"}),
+])
+def test_causal_mode_runs_the_stream_compensator(lookahead, causal_methods, expected):
+    seq = from_motion(_synthetic(), id="s")
+    res = run_benchmark(sequences=[seq], methods=["linear", "spline"], gap_frames=(6,), patterns=("joint",),
+                        modes=("two-sided", "causal"), reps=2, causal_methods=causal_methods,
+                        lookahead=lookahead)
+    assert {r["method"] for r in res if r["mode"] == "causal"} == expected
+    assert {r["method"] for r in res if r["mode"] == "two-sided"} == {"linear", "spline"}
+    assert all(r["filled_share"] is not None and r["error"] is None for r in res)
+    assert res.meta["settings"]["lookahead"] == lookahead

@@ -3,7 +3,7 @@
 Each gap case is one fill call on one window of one sequence: the truth (observed samples only)
 from ``context_s`` seconds before the gap to ``context_s`` after it, with the case's entries
 deleted (NaN). Two-sided mode calls :func:`skelfix.fill` with ``max_gap_s=None``; causal mode
-replays the window through :func:`skelfix.stream.run_causal` with ``lookahead=0``. Every
+replays the window through :func:`skelfix.stream.run_causal` (``lookahead=0`` unless asked). Every
 registered method goes through the same call on the same masks, so figures are comparable within
 one run.
 """
@@ -142,6 +142,7 @@ def run_benchmark(
     sequences_per_group: int | None = None,
     groups: Seq[str] | None = None,
     causal_methods: Seq[str] | None = None,
+    lookahead: int = 0,
     blas_threads: int | None = 1,
     progress: Progress | None = None,
 ) -> BenchmarkResult:
@@ -183,9 +184,12 @@ def run_benchmark(
     groups
         Use only these groups.
     causal_methods
-        Methods run in causal mode (default: ``dsra`` when registered, else the first method).
-        With ``lookahead=0`` the stream compensator only extrapolates and never calls the fill
-        method, so every method would score the same; ``"all"`` (or a list) runs them anyway.
+        Methods run in causal mode, or ``"all"``. Default with ``lookahead=0``: ``dsra`` when
+        registered, else the first method (at look-ahead 0 the stream compensator only
+        extrapolates and never calls the fill method, so every method would score the same);
+        with ``lookahead > 0``: all.
+    lookahead
+        Frames of look-ahead ``K`` of the stream compensator in causal mode (0 = purely causal).
     blas_threads
         Threads the BLAS library may use during the run (through ``threadpoolctl`` when it is
         installed; None leaves it alone). Each fill is a small problem, and a multi-threaded BLAS
@@ -235,7 +239,11 @@ def run_benchmark(
     if not meths:
         raise ParameterError("The 'methods' parameter of bench must name at least one method.")
     names = [m.name for m in meths]
-    if causal_methods is None:
+    check_param("bench", "lookahead", lookahead, isinstance(lookahead, int)
+                and not isinstance(lookahead, bool) and lookahead >= 0, "an int >= 0")
+    if causal_methods is None and lookahead > 0:
+        causal = set(names)
+    elif causal_methods is None:
         causal = {"dsra"} if "dsra" in names else {names[0]}
     elif causal_methods == "all" or list(causal_methods) == ["all"]:
         causal = set(names)
@@ -286,7 +294,7 @@ def run_benchmark(
             else:
                 stack.enter_context(threadpool_limits(limits=blas_threads))
         scores, errors = _loop(cases, by_id, meths, modes, context_s, detectors, stream_run, lengths,
-                               causal, progress)
+                               causal, lookahead, progress)
     records = _records(scores, errors, cases, by_id)
     meta = {
         "skelfix_version": __version__,
@@ -297,7 +305,8 @@ def run_benchmark(
                      "modes": list(modes), "reps": reps, "context_s": context_s, "quick": quick,
                      "masks": str(masks) if masks is not None else None,
                      "blas_threads": blas_threads,
-                     "causal_methods": sorted(causal) if "causal" in modes else []},
+                     "causal_methods": sorted(causal) if "causal" in modes else [],
+                     "lookahead": lookahead},
         "modes_skipped": skipped_modes,
         "data": [{"sequence": s.id, "group": s.group, "frames": s.truth.n_frames,
                   "fps": round(s.fps, 3), "file": Path(s.source).name} for s in seqs],
@@ -315,7 +324,7 @@ _Key = tuple[str, str, str, int, str]
 
 def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMethod],
           modes: Seq[str], context_s: float, detectors: Mapping[str, Any], stream_run: Any,
-          lengths: Mapping[str, Any], causal: set[str], progress: Progress | None,
+          lengths: Mapping[str, Any], causal: set[str], lookahead: int, progress: Progress | None,
           ) -> tuple[dict[_Key, list[GapScore]], dict[_Key, str]]:
     scores: dict[_Key, list[GapScore]] = {}
     errors: dict[tuple[str, str, str, int, str], str] = {}
@@ -353,7 +362,7 @@ def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMet
                     out = fill(m_in, method=meth, max_gap_s=None)
                 else:
                     assert stream_run is not None
-                    out = stream_run(m_in, lookahead=0, method=meth, max_gap_s=None)
+                    out = stream_run(m_in, lookahead=lookahead, method=meth, max_gap_s=None)
             except Exception as e:  # a method that crashes is reported, not fatal
                 errors[key] = f"{type(e).__name__}: {e}"[:300]
                 if progress is not None:

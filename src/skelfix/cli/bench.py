@@ -42,8 +42,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--modes", type=_csv(str), metavar="M,M",
                    help="two-sided, causal (default both when skelfix.stream is available)")
     p.add_argument("--causal-methods", type=_csv(str), metavar="M,M",
-                   help="methods run in causal mode, or 'all' (default dsra: with look-ahead 0 the "
-                   "stream compensator extrapolates and does not use the fill method)")
+                   help="methods run in causal mode, or 'all' (default: dsra at look-ahead 0, where the "
+                   "stream compensator only extrapolates; all methods at look-ahead > 0)")
+    p.add_argument("--lookahead", type=int, default=0, metavar="K",
+                   help="look-ahead frames of the stream compensator in causal mode (default 0)")
     p.add_argument("--groups", type=_csv(str), metavar="G,G", help="only these groups")
     p.add_argument("--reps", type=int, help="gaps per sequence and setting (default 5; "
                    "BENCHMARK.md's 20 for a few methods)")
@@ -88,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
                   modes=args.modes, reps=args.reps, seed=args.seed, masks=args.masks,
                   save_masks=args.save_masks, quick=args.quick, context_s=args.context_s,
                   sequences_per_group=args.sequences_per_group, groups=args.groups,
-                  causal_methods=args.causal_methods,
+                  causal_methods=args.causal_methods, lookahead=args.lookahead,
                   progress=update)
     if bar is not None:
         with bar:
