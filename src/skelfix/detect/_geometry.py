@@ -95,7 +95,10 @@ def joint_angles(skeleton: Skeleton, positions: NDArray[np.float64], time: NDArr
             nb = np.einsum("nij,nj->ni", frame, normal)  # normal in torso coordinates
             clear = np.where((bend >= min_bend_deg)[:, None], nb, np.nan)
             ref = _nanmedian_window(clear, half)
-            glob = np.nanmedian(clear, axis=0) if np.isfinite(clear).any() else np.full(3, np.nan)
+            glob = np.full(3, np.nan)
+            cols = np.isfinite(clear).any(axis=0)
+            if cols.any():  # columns with no finite value stay NaN (no All-NaN warning)
+                glob[cols] = np.nanmedian(clear[:, cols], axis=0)
             ref = np.where(np.isfinite(ref).all(axis=1, keepdims=True), ref, glob)
             with np.errstate(invalid="ignore"):
                 backwards = ((nb * ref).sum(-1) < 0) & (bend < max_hyper_deg)
