@@ -266,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
         "bodies": len(bodies),
         "joints": skeleton.n_joints,
         "lookahead": args.lookahead,
-        "delay_ms": None if not fps or not np.isfinite(fps) else 1000 * args.lookahead / fps,
+        "delay_ms": None if not fps or not np.isfinite(fps) else round(1000 * args.lookahead / fps, 3),
         "method": comp.method.name,
         "realtime": realtime,
         "latency_ms": {"median": _pct(lat_ms, 50), "p99": _pct(lat_ms, 99), "max": float(lat_ms.max())},
