@@ -1,10 +1,9 @@
 """The benchmark's causal mode at look-ahead K: online against offline MED on the same gaps.
 
 Runs :func:`skelfix.bench.run_benchmark` (the code behind ``skelfix bench``) in both modes on the
-same simulated gaps, with the causal mode's :func:`skelfix.stream.run_causal` given
-``lookahead=K`` (``skelfix bench`` itself calls it with ``lookahead=0`` until it grows a
-``--lookahead`` option), and prints per method, pattern and gap length the two-sided MED, the
-causal MED and their ratio.
+same simulated gaps, the causal mode replaying each case through
+:func:`skelfix.stream.run_causal` with ``lookahead=K`` (as ``skelfix bench --lookahead K`` does),
+and prints per method, pattern and gap length the two-sided MED, the causal MED and their ratio.
 
 Run::
 
@@ -15,12 +14,10 @@ Run::
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import os
 from pathlib import Path
 
-import skelfix.stream
 from skelfix.bench import run_benchmark
 
 REPO = Path(__file__).resolve().parent.parent
@@ -39,16 +36,9 @@ def main() -> None:
     ap.add_argument("--json", default=None, help="also write the records to this file")
     args = ap.parse_args()
 
-    orig = skelfix.stream.run_causal
-
-    @functools.wraps(orig)
-    def at_k(motion, /, *, lookahead=0, **kw):    # the bench passes lookahead=0: replace it
-        return orig(motion, lookahead=args.lookahead, **kw)
-
-    skelfix.stream.run_causal = at_k
     res = run_benchmark(args.data, methods=args.methods, gap_frames=args.gaps, patterns=args.patterns,
                         modes=["two-sided", "causal"], reps=args.reps, seed=args.seed,
-                        sequences_per_group=0, causal_methods="all")
+                        sequences_per_group=0, causal_methods="all", lookahead=args.lookahead)
     recs = list(res)
     by = {(r["method"], r["group"], r["pattern"], r["gap_frames"], r["mode"]): r for r in recs}
     print(f"causal mode with lookahead {args.lookahead}; {res.meta['n_cases']} gap cases")
