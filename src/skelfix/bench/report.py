@@ -157,7 +157,8 @@ def _table(rows: Sequence[Mapping[str, Any]], methods: Sequence[str], key: str, 
 
 def to_markdown(records: Sequence[Mapping[str, Any]], meta: Mapping[str, Any] | None = None) -> str:
     """Markdown tables, one per (group, mode): MED (mm) with the ratio to the best baseline of the
-    row, the ratio of every non-baseline method to the best per-coordinate interpolation, then p95 (mm), bone-length error (mm) and milliseconds per gap. Best method per row in bold
+    row, the ratio of every non-baseline method to the best per-coordinate interpolation, then p95
+    (mm), bone-length error (mm) and milliseconds per gap. Best method per row in bold
     (among methods that filled every deleted entry). A closing summary gives, per group, mode and
     gap class (shorter than / at least :data:`LONG_GAP_FRAMES`), the mean and worst ratio to the
     best interpolation (:func:`interp_ratios`)."""
