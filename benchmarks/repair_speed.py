@@ -40,16 +40,20 @@ def main() -> None:
     ap.add_argument("--method", default="dsra")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--max-gap-s", type=float, default=1.0)
+    ap.add_argument("--no-expected-error", action="store_true",
+                    help="repair(expected_error=False): no pseudo-gap pass for the report")
     args = ap.parse_args()
     m = tiled(args.recording, args.minutes)
     best = np.inf
     rep = None
     for _ in range(args.repeat):
         t0 = time.perf_counter()
-        _, rep = skelfix.repair(m, method=args.method, max_gap_s=args.max_gap_s)
+        _, rep = skelfix.repair(m, method=args.method, max_gap_s=args.max_gap_s,
+                                expected_error=not args.no_expected_error)
         best = min(best, time.perf_counter() - t0)
     assert rep is not None
     print(f"{m.n_frames} frames x {m.n_joints} joints ({args.minutes:g} min), method={args.method}: "
+          f"expected_error={not args.no_expected_error}: "
           f"repair {best:.3f} s (best of {args.repeat}), {m.n_frames / best:,.0f} frames/s; "
           f"{len(rep.filled)} gaps filled ({rep.totals['filled']} samples), "
           f"{len(rep.left_missing)} spans left missing")

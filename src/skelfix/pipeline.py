@@ -19,7 +19,7 @@ from ._errors import ParameterError, check_param
 from .flags import REASONS, Flags, runs
 from .motion import Motion, thaw
 
-__all__ = ["repair", "Report", "DEFAULT_REASONS"]
+__all__ = ["repair", "Report", "DEFAULT_REASONS", "expected_errors"]
 
 #: what :func:`repair` masks by default: samples with no position and samples the tracker itself
 #: marks as guessed (Azure LOW/NONE, Kinect Inferred/NotTracked). The geometric detectors
@@ -49,7 +49,10 @@ class Report:
         Every flagged span: ``{"reason", "joint", "start", "stop", "n_frames", "start_s",
         "stop_s"}`` (frames, ``stop`` exclusive; times of the first and last frame of the span).
     filled
-        Every run of samples written: ``{"joint", "start", "stop", ..., "method"}``.
+        Every run of samples written: ``{"joint", "start", "stop", ..., "method"}``, with
+        ``"expected_error_mm"`` (mean 3-D error, mm, the same method made on same-length pseudo-gaps
+        beside it; None when nothing comparable could be measured) and ``"expected_error_from"``
+        unless ``repair(expected_error=False)``.
     left_missing
         Every run of masked or missing samples left without a value, with ``"why"``:
         ``"longer than max_gap_s"``, ``"at the start or end of the recording"`` or
@@ -97,6 +100,113 @@ class Report:
                 f"({len(self.left_missing)} spans)")
 
 
+#: observed frames kept between a gap and the pseudo-gaps cut beside it
+PSEUDO_MARGIN = 4
+
+
+def expected_errors(
+    masked: Motion,
+    wrote: NDArray[np.bool_],
+    method: Any,
+    /,
+    *,
+    constrain: bool = True,
+) -> list[dict[str, Any]]:
+    """Expected error of every filled run, measured by filling pseudo-gaps cut beside it.
+
+    For each run of ``wrote`` (joint ``j``, frames ``a .. b-1``, ``m = b - a``) the same-length spans
+    shifted by ``m + PSEUDO_MARGIN`` frames before and after it are hidden when they (and their two
+    edge frames) are observed for that joint. Because the shift depends only on the length, joints
+    that lost the same frames (a limb chain) get pseudo-gaps that hide the same frames too. All
+    pseudo-gaps are filled with ``method`` in one call (the real gaps stay missing, as they are
+    during the real fill), the bone-length constraint is applied when ``constrain``, and the mean
+    3-D distance to the hidden truth over each pseudo-gap is its error.
+
+    Parameters
+    ----------
+    masked
+        The motion the fill saw (NaN where masked or missing).
+    wrote
+        ``(n_frames, n_joints)`` samples the real fill wrote.
+    method
+        The :class:`~skelfix.filling.FillMethod` instance used.
+    constrain
+        Apply :func:`skelfix.constrain.bone_lengths` to the pseudo-gap fills as :func:`repair` does.
+
+    Returns
+    -------
+    list of dict
+        One per filled run, in joint then time order: ``{"joint" (index), "start", "stop",
+        "expected_error_mm", "expected_error_from", "n_pseudo_gaps"}``. ``expected_error_from`` is
+        ``"pseudo-gaps beside it"`` (mean over its own 1-2 pseudo-gaps), ``"similar gaps"`` (no room
+        beside it: the median over pseudo-gaps of the same joint with 0.5-2x its length, else of
+        any joint) or ``None`` with ``expected_error_mm`` None when nothing comparable was measured.
+    """
+    pos = np.asarray(masked.positions)
+    n, nj = pos.shape[:2]
+    obs = ~np.isnan(pos[..., 0])
+    csum = np.vstack([np.zeros((1, nj), dtype=np.int64), np.cumsum(obs, axis=0)])
+    gaps_: list[tuple[int, int, int]] = []
+    spans: list[list[tuple[int, int]]] = []
+    pseudo = np.zeros((n, nj), dtype=bool)
+    for j in range(nj):
+        for a, b in runs(wrote[:, j]):
+            m = b - a
+            s = m + PSEUDO_MARGIN
+            mine = []
+            for pa in (a - s, a + s):
+                pb = pa + m
+                lo, hi = pa - 1, pb + 1          # edge frames included
+                if lo < 0 or hi > n - 1:
+                    continue
+                if csum[hi + 1, j] - csum[lo, j] == hi + 1 - lo:
+                    mine.append((pa, pb))
+                    pseudo[pa:pb, j] = True
+            gaps_.append((j, a, b))
+            spans.append(mine)
+    err_frame = np.full((n, nj), np.nan)
+    if pseudo.any():
+        hid = np.where(pseudo[..., None], np.nan, pos)
+        est = np.asarray(method.fill_array(np.array(hid, copy=True), masked.time,
+                                           fillable=pseudo, skeleton=masked.skeleton),
+                         dtype=np.float64)
+        ok = pseudo & np.isfinite(est).all(axis=2)
+        if constrain and ok.any():
+            from .constrain import bone_lengths
+
+            tmp = masked.replace(positions=np.where(ok[..., None], est, hid),
+                                 filled=np.asarray(masked.filled) | ok, op="pseudo_fill", params={})
+            est = np.asarray(bone_lengths(tmp).positions)
+        d = np.linalg.norm(est - pos, axis=2)
+        err_frame = np.where(ok, d, np.nan)
+    out: list[dict[str, Any]] = []
+    measured: list[tuple[int, int, float]] = []   # joint, length, error (m) per pseudo-gap
+    own: list[list[float]] = []
+    for (j, _a, _b), mine in zip(gaps_, spans, strict=True):
+        es = []
+        for pa, pb in mine:
+            e = err_frame[pa:pb, j]
+            if np.isfinite(e).all():
+                es.append(float(e.mean()))
+                measured.append((j, pb - pa, es[-1]))
+        own.append(es)
+    for (j, a, b), es in zip(gaps_, own, strict=True):
+        m = b - a
+        src: str | None = "pseudo-gaps beside it"
+        if es:
+            v: float | None = float(np.mean(es))
+        else:
+            near = [e for jj, mm, e in measured if jj == j and 0.5 * m <= mm <= 2 * m]
+            if not near:
+                near = [e for _, mm, e in measured if 0.5 * m <= mm <= 2 * m]
+            v = float(np.median(near)) if near else None
+            src = "similar gaps" if near else None
+        out.append({"joint": j, "start": a, "stop": b,
+                    "expected_error_mm": None if v is None else round(1000.0 * v, 2),
+                    "expected_error_from": src, "n_pseudo_gaps": len(es)})
+    return out
+
+
 def _reasons(reasons: str | Iterable[str] | None) -> tuple[str, ...]:
     if reasons is None:
         return DEFAULT_REASONS
@@ -138,6 +248,7 @@ def repair(
     method_params: Mapping[str, Any] | None = None,
     smooth_params: Mapping[str, Any] | None = None,
     detect_options: Mapping[str, Any] | None = None,
+    expected_error: bool = True,
 ) -> tuple[Motion, Report]:
     """Detect, mask, fill, constrain and (optionally) smooth one body; report what changed.
 
@@ -165,6 +276,11 @@ def repair(
         (default False: they stay NaN, which every writer marks as missing).
     method_params, smooth_params, detect_options
         Passed to the fill method, the smoother and :func:`skelfix.detect.find_problems`.
+    expected_error
+        Put an ``expected_error_mm`` on every filled span of the report (default): the same method
+        fills same-length pseudo-gaps cut into the observed data beside each gap and their mean
+        error is reported (:func:`expected_errors`; smoothing is not included). About doubles the
+        fill time; False skips it.
 
     Returns
     -------
@@ -200,14 +316,23 @@ def repair(
     check_param("repair", "constrain", constrain, isinstance(constrain, bool), "a bool")
     check_param("repair", "restore_unfilled", restore_unfilled, isinstance(restore_unfilled, bool),
                 "a bool")
+    check_param("repair", "expected_error", expected_error, isinstance(expected_error, bool),
+                "a bool")
     check_param("repair", "smooth_only_filled", smooth_only_filled,
                 isinstance(smooth_only_filled, bool), "a bool")
     rs = _reasons(reasons)
     flags = _detect(motion, rs, detect_options or {})
     masked_motion = _detect_mod.mask(motion, flags, reasons=rs) if rs else motion
     masked = np.isnan(masked_motion.positions[..., 0])
-    out = fill(masked_motion, method=method, max_gap_s=max_gap_s, **dict(method_params or {}))
+    from .filling import get_method
+
+    fm = get_method(method, **dict(method_params or {}))
+    out = fill(masked_motion, method=fm, max_gap_s=max_gap_s)
     wrote = np.asarray(out.filled) & ~np.asarray(motion.filled)
+    expected: dict[tuple[int, int], dict[str, Any]] = {}
+    if expected_error and wrote.any():
+        for e in expected_errors(masked_motion, wrote, fm, constrain=constrain):
+            expected[(e["joint"], e["start"])] = e
     if constrain and wrote.any():
         from .constrain import bone_lengths
 
@@ -246,7 +371,11 @@ def repair(
     dt = float(np.median(np.diff(time))) if n > 1 else 0.0
     for j in range(motion.n_joints):
         for a, b in runs(wrote[:, j]):
-            filled_spans.append(_span(joints[j], a, b, time, method=mname))
+            ex = expected.get((j, a))
+            more = {} if ex is None else {
+                "expected_error_mm": ex["expected_error_mm"],
+                "expected_error_from": ex["expected_error_from"]}
+            filled_spans.append(_span(joints[j], a, b, time, method=mname, **more))
         for a, b in runs(left[:, j]):
             if a == 0 or b == n:
                 why = "at the start or end of the recording"

@@ -47,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="do not restore calibrated bone lengths in filled frames")
     p.add_argument("--restore-unfilled", action="store_true",
                    help="put the tracker's value back where a flagged sample could not be filled")
+    p.add_argument("--no-expected-error", action="store_true",
+                   help="skip the per-gap expected error in the report (pseudo-gaps beside each "
+                        "gap; about doubles the fill time)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="a fill-method parameter (repeatable), e.g. --param weight_static=1.0")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
@@ -101,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
             r, rep = repair(m, method=args.method, max_gap_s=max_gap, smooth=args.smooth,
                             reasons=args.reasons, constrain=not args.no_constrain,
                             smooth_only_filled=not args.smooth_all,
-                            restore_unfilled=args.restore_unfilled, method_params=params)
+                            restore_unfilled=args.restore_unfilled, method_params=params,
+                            expected_error=not args.no_expected_error)
             repaired.append(r)
             reports.append(rep)
             if progress is not None and task is not None:

@@ -1,0 +1,102 @@
+"""How honest is the repair report's ``expected_error_mm``? Expected against actual on bench gaps.
+
+Cuts the benchmark's seeded gaps (``BENCHMARK.md``, two-sided mode, via :mod:`skelfix.bench`) into
+the shared recordings, fills them with the method, and for every filled run (one joint, one gap)
+compares the actual mean 3-D error with the expected error :func:`skelfix.pipeline.expected_errors`
+computes from pseudo-gaps beside it (what ``skelfix repair`` puts in its report).
+
+Run::
+
+    python benchmarks/fill_calibration.py DATA_DIR [DATA_DIR ...] [--reps 3] [--method dsra]
+
+Prints, per group and gap length: runs, median actual/expected ratio, share of runs with actual
+< 2x expected, Spearman correlation of expected and actual, and the share of runs that got an
+expected error.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+
+import numpy as np
+from scipy.stats import spearmanr
+
+from skelfix import Motion
+from skelfix.bench.data import load
+from skelfix.bench.gaps import simulate_cases
+from skelfix.filling import get_method
+from skelfix.flags import runs
+from skelfix.pipeline import expected_errors
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("data", nargs="+")
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--gaps", type=int, nargs="+", default=[3, 6, 15, 30, 60])
+    ap.add_argument("--patterns", nargs="+", default=["joint", "chain"])
+    ap.add_argument("--method", default="dsra")
+    ap.add_argument("--constrain", action="store_true",
+                    help="score and predict after the bone-length constraint (as skelfix.repair)")
+    args = ap.parse_args()
+    fm = get_method(args.method)
+    seqs, _ = load(args.data)
+    byid = {s.id: s for s in seqs}
+    cases = simulate_cases([(s.id, s.observed, s.truth.skeleton, s.fps) for s in seqs],
+                           gap_frames=args.gaps, patterns=args.patterns, reps=args.reps,
+                           seed=args.seed)
+    pairs: dict[tuple[str, int], list[tuple[float, float]]] = defaultdict(list)
+    missing: dict[tuple[str, int], int] = defaultdict(int)
+    for c in cases:
+        s = byid[c.sequence]
+        truth = np.asarray(s.truth.positions)
+        pos = truth.copy()
+        sl = slice(c.start, c.stop)
+        pos[sl][c.mask] = np.nan
+        fillable = np.zeros(pos.shape[:2], dtype=bool)
+        fillable[sl] = c.mask
+        m = Motion(positions=pos, time=s.truth.time, skeleton=s.truth.skeleton)
+        est = fm.fill_array(pos.copy(), s.truth.time, fillable=fillable, skeleton=s.truth.skeleton)
+        wrote = fillable & np.isfinite(est).all(axis=2)
+        if args.constrain:
+            from skelfix.constrain import bone_lengths
+
+            f = m.replace(positions=np.where(wrote[..., None], est, pos), filled=wrote, op="fill",
+                          params={})
+            est = np.asarray(bone_lengths(f).positions)
+        exp = {(e["joint"], e["start"]): e for e in expected_errors(m, wrote, fm,
+                                                                    constrain=args.constrain)}
+        key = (s.group, c.gap_frames)
+        for j in range(pos.shape[1]):
+            for a, b in runs(wrote[:, j]):
+                act = 1000 * float(np.linalg.norm(est[a:b, j] - truth[a:b, j], axis=1).mean())
+                e = exp[(j, a)]["expected_error_mm"]
+                if e is None or e <= 0:
+                    missing[key] += 1
+                else:
+                    pairs[key].append((e, act))
+    print(f"method={args.method} constrain={args.constrain} cases={len(cases)} reps={args.reps} "
+          f"seed={args.seed}")
+    print(f"{'group':<8}{'gap':>4}{'runs':>6}{'exp mm':>8}{'act mm':>8}{'med act/exp':>12}"
+          f"{'act<2exp':>10}{'spearman':>10}{'with exp':>10}")
+    allp: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    for (g, gf) in sorted(pairs):
+        p = np.array(pairs[(g, gf)])
+        allp[g] += pairs[(g, gf)]
+        r = p[:, 1] / p[:, 0]
+        rho = spearmanr(p[:, 0], p[:, 1]).statistic if len(p) > 2 else float("nan")
+        share = len(p) / (len(p) + missing[(g, gf)])
+        print(f"{g:<8}{gf:>4}{len(p):>6}{np.mean(p[:, 0]):>8.1f}{np.mean(p[:, 1]):>8.1f}"
+              f"{np.median(r):>12.2f}{np.mean(r < 2):>10.2f}{rho:>10.2f}{share:>10.2f}")
+    for g, lst in sorted(allp.items()):
+        p = np.array(lst)
+        r = p[:, 1] / p[:, 0]
+        print(f"{g:<8}{'all':>4}{len(p):>6}{np.mean(p[:, 0]):>8.1f}{np.mean(p[:, 1]):>8.1f}"
+              f"{np.median(r):>12.2f}{np.mean(r < 2):>10.2f}"
+              f"{spearmanr(p[:, 0], p[:, 1]).statistic:>10.2f}")
+
+
+if __name__ == "__main__":
+    main()
