@@ -111,6 +111,7 @@ def expected_errors(
     /,
     *,
     constrain: bool = True,
+    lengths: NDArray[np.float64] | None = None,
 ) -> list[dict[str, Any]]:
     """Expected error of every filled run, measured by filling pseudo-gaps cut beside it.
 
@@ -132,6 +133,8 @@ def expected_errors(
         The :class:`~skelfix.filling.FillMethod` instance used.
     constrain
         Apply :func:`skelfix.constrain.bone_lengths` to the pseudo-gap fills as :func:`repair` does.
+    lengths
+        Calibrated bone lengths for the constraint (default: from ``masked``'s observed samples).
 
     Returns
     -------
@@ -176,7 +179,7 @@ def expected_errors(
 
             tmp = masked.replace(positions=np.where(ok[..., None], est, hid),
                                  filled=np.asarray(masked.filled) | ok, op="pseudo_fill", params={})
-            est = np.asarray(bone_lengths(tmp).positions)
+            est = np.asarray(bone_lengths(tmp, lengths=lengths).positions)
         d = np.linalg.norm(est - pos, axis=2)
         err_frame = np.where(ok, d, np.nan)
     out: list[dict[str, Any]] = []
@@ -190,17 +193,27 @@ def expected_errors(
                 es.append(float(e.mean()))
                 measured.append((j, pb - pa, es[-1]))
         own.append(es)
+    mj = np.array([t[0] for t in measured], dtype=np.int64)
+    ml = np.array([t[1] for t in measured], dtype=np.int64)
+    me = np.array([t[2] for t in measured], dtype=np.float64)
+    similar: dict[tuple[int, int], float | None] = {}
+
+    def like(j: int, m: int) -> float | None:
+        if (j, m) not in similar:
+            near = (ml >= 0.5 * m) & (ml <= 2 * m)
+            mine = near & (mj == j)
+            sel = mine if mine.any() else near
+            similar[(j, m)] = float(np.median(me[sel])) if sel.any() else None
+        return similar[(j, m)]
+
     for (j, a, b), es in zip(gaps_, own, strict=True):
         m = b - a
         src: str | None = "pseudo-gaps beside it"
         if es:
             v: float | None = float(np.mean(es))
         else:
-            near = [e for jj, mm, e in measured if jj == j and 0.5 * m <= mm <= 2 * m]
-            if not near:
-                near = [e for _, mm, e in measured if 0.5 * m <= mm <= 2 * m]
-            v = float(np.median(near)) if near else None
-            src = "similar gaps" if near else None
+            v = like(j, m)
+            src = "similar gaps" if v is not None else None
         out.append({"joint": j, "start": a, "stop": b,
                     "expected_error_mm": None if v is None else round(1000.0 * v, 2),
                     "expected_error_from": src, "n_pseudo_gaps": len(es)})
@@ -330,13 +343,15 @@ def repair(
     out = fill(masked_motion, method=fm, max_gap_s=max_gap_s)
     wrote = np.asarray(out.filled) & ~np.asarray(motion.filled)
     expected: dict[tuple[int, int], dict[str, Any]] = {}
-    if expected_error and wrote.any():
-        for e in expected_errors(masked_motion, wrote, fm, constrain=constrain):
-            expected[(e["joint"], e["start"])] = e
+    lengths = None
     if constrain and wrote.any():
-        from .constrain import bone_lengths
+        from .constrain import _unfilled_lengths, bone_lengths
 
-        out = bone_lengths(out)
+        lengths = _unfilled_lengths(out)   # computed once, shared with the pseudo-gap pass
+        out = bone_lengths(out, lengths=lengths)
+    if expected_error and wrote.any():
+        for e in expected_errors(masked_motion, wrote, fm, constrain=constrain, lengths=lengths):
+            expected[(e["joint"], e["start"])] = e
     smooth_name = None
     if smooth is not None:
         from .smoothing import smooth as _smooth
