@@ -43,8 +43,7 @@ def pseudo_spans(observed: NDArray[np.bool_], fillable: NDArray[np.bool_], /
     gaps_: list[tuple[int, int, int]] = []
     spans: list[list[tuple[int, int]]] = []
     mask = np.zeros((n, nj), dtype=bool)
-    for j in np.flatnonzero(fillable.any(axis=0)):
-        j = int(j)
+    for j in map(int, np.flatnonzero(fillable.any(axis=0))):
         for a, b in runs(fillable[:, j]):
             m = b - a
             s = m + MARGIN
