@@ -3,6 +3,10 @@
 Every body in the file is repaired. Observed samples that were not flagged are never changed.
 Gaps longer than --max-gap-s stay missing and are listed in the report. The output format follows
 the suffix of OUT (see 'skelfix convert --help'); OUT may not be the input file.
+Every filled span in the report carries expected_error_mm: the mean 3-D error the same method made
+on same-length stretches of observed data hidden just before and after that gap (skip it with
+--no-expected-error; it about doubles the fill time). --method auto blends dsra, pchip and kalman
+per gap by that error (more accurate on Kinect limb chains, about 10x slower).
 
 Examples:
   skelfix repair squat.csv.gz -o squat_fixed.json --report squat_report.json
