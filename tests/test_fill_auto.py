@@ -70,3 +70,17 @@ def test_best_takes_the_method_that_won_beside_the_gap(candidates, winner):
 def test_bad_parameters(params, match):
     with pytest.raises(ParameterError, match=match):
         get_method("auto", **params)
+
+
+@pytest.mark.parametrize(("per_side", "expected"), [
+    (1, [(10, 16), (30, 36)]),
+    (2, [(10, 16), (30, 36), (40, 46)]),            # k * (6 + MARGIN); (0, 6) has no edge frame
+    (3, [(10, 16), (30, 36), (40, 46), (50, 56)]),
+])
+def test_pseudo_spans_per_side(per_side, expected):
+    obs = np.ones((60, 1), dtype=bool)
+    fill = np.zeros((60, 1), dtype=bool)
+    fill[20:26, 0] = True
+    obs[fill] = False
+    _, spans, _ = pseudo_spans(obs, fill, per_side)
+    assert sorted(spans[0]) == sorted(expected)

@@ -29,14 +29,14 @@ __all__ = ["Auto", "pseudo_spans", "MARGIN"]
 MARGIN = 4
 
 
-def pseudo_spans(observed: NDArray[np.bool_], fillable: NDArray[np.bool_], /
+def pseudo_spans(observed: NDArray[np.bool_], fillable: NDArray[np.bool_], /, per_side: int = 1
                  ) -> tuple[list[tuple[int, int, int]], list[list[tuple[int, int]]], NDArray[np.bool_]]:
     """The gaps of ``fillable`` and, for each, its pseudo-gaps (observed spans beside it).
 
-    Returns ``(gaps, spans, mask)``: ``gaps[i] = (joint, start, stop)``, ``spans[i]`` the 0-2
-    ``(start, stop)`` pseudo-gaps of gap ``i`` (same joint, same length, shifted by
-    ``length + MARGIN``; the span and its two edge frames observed), and the union of all of them as
-    an ``(n_frames, n_joints)`` mask.
+    Returns ``(gaps, spans, mask)``: ``gaps[i] = (joint, start, stop)``, ``spans[i]`` the up to
+    ``2 * per_side`` ``(start, stop)`` pseudo-gaps of gap ``i`` (same joint, same length, shifted by
+    ``k * (length + MARGIN)`` for ``k = 1 .. per_side`` each way; the span and its two edge frames
+    observed), and the union of all of them as an ``(n_frames, n_joints)`` mask.
     """
     n, nj = observed.shape
     csum = np.vstack([np.zeros((1, nj), dtype=np.int64), np.cumsum(observed, axis=0)])
@@ -48,7 +48,7 @@ def pseudo_spans(observed: NDArray[np.bool_], fillable: NDArray[np.bool_], /
             m = b - a
             s = m + MARGIN
             mine = []
-            for pa in (a - s, a + s):
+            for pa in [a + sign * k * s for k in range(1, per_side + 1) for sign in (-1, 1)]:
                 pb = pa + m
                 lo, hi = pa - 1, pb + 1
                 if lo >= 0 and hi <= n - 1 and csum[hi + 1, j] - csum[lo, j] == hi + 1 - lo:
@@ -75,6 +75,10 @@ class Auto(FillMethod):
         ``"group"``: by the mean over every joint that lost the same frames (a limb chain).
     power
         Exponent of the blend weights.
+    pseudo_per_side
+        Pseudo-gaps cut on each side of a gap (1 = just before and just after; 2 adds the next
+        stretch of the same length further out). They are filled in one call per candidate, so
+        pseudo-gaps of neighbouring gaps may merge (a harder, longer pseudo-gap).
     """
 
     name = "auto"
@@ -85,6 +89,7 @@ class Auto(FillMethod):
     choose: Literal["blend", "best"] = "blend"
     per: Literal["joint", "group"] = "joint"
     power: float = 2.0
+    pseudo_per_side: int = 1
 
     def validate(self) -> None:
         from . import methods
@@ -96,6 +101,9 @@ class Auto(FillMethod):
                     f"a non-empty tuple of names from {sorted(known)}")
         check_param("auto", "choose", self.choose, self.choose in ("blend", "best"),
                     "'blend' or 'best'")
+        check_param("auto", "pseudo_per_side", self.pseudo_per_side,
+                    isinstance(self.pseudo_per_side, int) and not isinstance(self.pseudo_per_side, bool)
+                    and 1 <= self.pseudo_per_side <= 4, "an int in 1..4")
         check_param("auto", "per", self.per, self.per in ("joint", "group"), "'joint' or 'group'")
         p = self.power
         check_param("auto", "power", p, isinstance(p, (int, float)) and not isinstance(p, bool)
@@ -107,7 +115,7 @@ class Auto(FillMethod):
 
         pos = np.asarray(positions, dtype=np.float64)
         obs = ~np.isnan(pos[..., 0])
-        gaps_, spans, pmask = pseudo_spans(obs, fillable)
+        gaps_, spans, pmask = pseudo_spans(obs, fillable, self.pseudo_per_side)
         hid = np.where(pmask[..., None], np.nan, pos)
         real, err = [], []
         for c in self.candidates:
