@@ -100,10 +100,6 @@ class Report:
                 f"({len(self.left_missing)} spans)")
 
 
-#: observed frames kept between a gap and the pseudo-gaps cut beside it
-PSEUDO_MARGIN = 4
-
-
 def expected_errors(
     masked: Motion,
     wrote: NDArray[np.bool_],
@@ -116,9 +112,10 @@ def expected_errors(
     """Expected error of every filled run, measured by filling pseudo-gaps cut beside it.
 
     For each run of ``wrote`` (joint ``j``, frames ``a .. b-1``, ``m = b - a``) the same-length spans
-    shifted by ``m + PSEUDO_MARGIN`` frames before and after it are hidden when they (and their two
-    edge frames) are observed for that joint. Because the shift depends only on the length, joints
-    that lost the same frames (a limb chain) get pseudo-gaps that hide the same frames too. All
+    shifted by ``m + 4`` frames before and after it are hidden when they (and their two edge frames)
+    are observed for that joint (:func:`skelfix.filling.auto.pseudo_spans`). Because the shift
+    depends only on the length, joints that lost the same frames (a limb chain) get pseudo-gaps
+    that hide the same frames too. All
     pseudo-gaps are filled with ``method`` in one call (the real gaps stay missing, as they are
     during the real fill), the bone-length constraint is applied when ``constrain``, and the mean
     3-D distance to the hidden truth over each pseudo-gap is its error.
@@ -145,28 +142,11 @@ def expected_errors(
         beside it: the median over pseudo-gaps of the same joint with 0.5-2x its length, else of
         any joint) or ``None`` with ``expected_error_mm`` None when nothing comparable was measured.
     """
+    from .filling.auto import pseudo_spans
+
     pos = np.asarray(masked.positions)
     n, nj = pos.shape[:2]
-    obs = ~np.isnan(pos[..., 0])
-    csum = np.vstack([np.zeros((1, nj), dtype=np.int64), np.cumsum(obs, axis=0)])
-    gaps_: list[tuple[int, int, int]] = []
-    spans: list[list[tuple[int, int]]] = []
-    pseudo = np.zeros((n, nj), dtype=bool)
-    for j in range(nj):
-        for a, b in runs(wrote[:, j]):
-            m = b - a
-            s = m + PSEUDO_MARGIN
-            mine = []
-            for pa in (a - s, a + s):
-                pb = pa + m
-                lo, hi = pa - 1, pb + 1          # edge frames included
-                if lo < 0 or hi > n - 1:
-                    continue
-                if csum[hi + 1, j] - csum[lo, j] == hi + 1 - lo:
-                    mine.append((pa, pb))
-                    pseudo[pa:pb, j] = True
-            gaps_.append((j, a, b))
-            spans.append(mine)
+    gaps_, spans, pseudo = pseudo_spans(~np.isnan(pos[..., 0]), np.asarray(wrote, dtype=bool))
     err_frame = np.full((n, nj), np.nan)
     if pseudo.any():
         hid = np.where(pseudo[..., None], np.nan, pos)
