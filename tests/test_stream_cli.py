@@ -212,6 +212,6 @@ def test_azure_adapter_without_pykinect_says_how_to_install(monkeypatch):
         AzureKinectSource()
 
 
-@pytest.mark.skipif("dsra" not in methods(), reason="dsra not registered yet")
-def test_default_method_is_dsra():
-    assert Compensator(SK).method.name == "dsra"
+def test_default_method_is_pchip():
+    # the live default must keep six bodies within the latency budget (docs/streaming.md)
+    assert Compensator(SK).method.name == "pchip"

@@ -23,7 +23,7 @@ def run_causal(
     /,
     *,
     lookahead: int = 0,
-    method: Any = "dsra",
+    method: Any = "pchip",
     max_gap_s: float | None = None,
     min_confidence: float | None = None,
     **options: Any,

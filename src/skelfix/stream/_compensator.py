@@ -248,7 +248,9 @@ class Compensator:
         0 is purely causal (missing joints are extrapolated until they return).
     method
         A registered fill method (:func:`skelfix.filling.methods`) or a FillMethod instance, run on
-        the buffered window when a gap closes inside the look-ahead. Default ``"dsra"``.
+        the buffered window when a gap closes inside the look-ahead. Default ``"pchip"``: it keeps
+        six bodies under 1 ms median per frame; ``"dsra"`` is about as accurate online at this
+        look-ahead and ten times slower (docs/streaming.md).
     max_gap_s
         Longest gap (s) to fill or extrapolate; past it a joint stays missing (NaN). None: no limit.
     history
@@ -313,7 +315,7 @@ class Compensator:
         /,
         *,
         lookahead: int = 3,
-        method: Any = "dsra",
+        method: Any = "pchip",
         max_gap_s: float | None = 1.0,
         history: int = 60,
         min_confidence: float | None = OBSERVED_MIN,
