@@ -13,7 +13,6 @@ import pytest
 import skelfix
 from skelfix import skeletons
 from skelfix.cli import main
-from skelfix.filling import methods
 from skelfix.io import example_path
 from skelfix.stream import Compensator, run_causal
 from skelfix.stream.sources import (

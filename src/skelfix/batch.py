@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ._errors import MissingDependencyError, ParameterError, SkelfixError, check_param
 
 __all__ = ["BatchResult", "expand_inputs", "output_path", "repair_file", "run_batch"]
@@ -97,7 +99,7 @@ def repair_file(inp: str, out: str, report: str | None, options: dict[str, Any])
 
             with atomic_write(report, "w", encoding="utf-8") as f:
                 json.dump({"input": inp, "output": out, "bodies": reports}, f, indent=1)
-        n_filled = int(sum(int(r.filled.sum()) for r in repaired))
+        n_filled = sum(int(np.count_nonzero(r.filled)) for r in repaired)
         return BatchResult(inp, out, report, True, None, time.perf_counter() - t0,
                            len(repaired), n_filled)
     except (SkelfixError, OSError, ValueError) as e:

@@ -109,7 +109,8 @@ class Motion:
     time: NDArray[np.float64]
     skeleton: Skeleton
     confidence: NDArray[np.float64] | None = None
-    filled: NDArray[np.bool_] | None = None
+    # None is accepted and becomes an all-False mask in __post_init__, so the field is never None
+    filled: NDArray[np.bool_] = None  # type: ignore[assignment]
     meta: Mapping[str, Any] = field(default_factory=dict)
     history: tuple[Mapping[str, Any], ...] = ()
 

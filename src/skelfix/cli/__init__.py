@@ -11,6 +11,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from importlib import import_module
+from typing import Any
 
 __all__ = ["main"]
 
@@ -30,8 +31,8 @@ SUBCOMMANDS = {
 }
 
 
-def _available() -> dict[str, object]:
-    mods = {}
+def _available() -> dict[str, Any]:
+    mods: dict[str, Any] = {}
     for name, mod in SUBCOMMANDS.items():
         try:
             mods[name] = import_module(f".{mod}", __name__)

@@ -50,8 +50,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="recording, a .jsonl file, or - for JSON lines on stdin")
     p.add_argument("--lookahead", "-k", type=int, default=3, metavar="K",
                    help="frames of look-ahead (delay); 0 = purely causal (default 3)")
-    p.add_argument("--method", default="pchip", help="fill method for gaps that close within the "
-                   "look-ahead (default pchip, fast enough for six live bodies; dsra is ~10x slower; see 'skelfix repair --help' for the list)")
+    p.add_argument("--method", default="pchip",
+                   help="fill method for gaps that close within the look-ahead (default pchip, fast enough "
+                   "for six live bodies; dsra is ~10x slower; see 'skelfix repair --help' for the list)")
     p.add_argument("--max-gap-s", type=float, default=1.0,
                    help="longest gap filled or extrapolated, seconds (default 1.0); 0 = no limit")
     p.add_argument("--history", type=int, default=60, help="frames of the past the fill sees (default 60)")

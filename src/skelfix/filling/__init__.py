@@ -6,21 +6,19 @@ the benchmark and the contract tests all iterate over :func:`methods`.
 
 from __future__ import annotations
 
-from importlib import import_module
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._errors import ParameterError, check_param
+from .._errors import check_param
+from .._registry import Registry
 from ..motion import Motion
 from ._base import FillMethod, Gap, gaps
 
 __all__ = ["fill", "fillable_mask", "methods", "get_method", "register", "FillMethod", "Gap", "gaps"]
 
-_REGISTRY: dict[str, type[FillMethod]] = {}
-
-# method modules, imported lazily; a module registers its class(es) with @register
+# method modules, imported on first use; a module registers its class(es) with @register
 _MODULES = (
     "linear",
     "spline",      # pchip, spline
@@ -33,55 +31,23 @@ _MODULES = (
     "auto",
     "peers",       # adapters to installed peer packages (gapfill); register only when importable
 )
-_LOADED = False
+_REGISTRY: Registry[FillMethod] = Registry(__name__, _MODULES, base=FillMethod, caller="fill",
+                                           kind="Fill method")
 
 
 def register(cls: type[FillMethod]) -> type[FillMethod]:
     """Class decorator adding a fill method to the registry under ``cls.name``."""
-    if not cls.name:
-        raise TypeError(f"{cls.__name__} has no 'name'")
-    _REGISTRY[cls.name] = cls
-    return cls
-
-
-def _load() -> None:
-    global _LOADED
-    if _LOADED:
-        return
-    for mod in _MODULES:
-        try:
-            import_module(f".{mod}", __name__)
-        except ModuleNotFoundError as e:
-            if e.name != f"{__name__}.{mod}":
-                raise
-    _LOADED = True
+    return _REGISTRY.register(cls)
 
 
 def methods() -> dict[str, type[FillMethod]]:
     """Registered fill methods by name."""
-    _load()
-    return dict(_REGISTRY)
+    return _REGISTRY.all()
 
 
 def get_method(method: str | FillMethod, /, **params: Any) -> FillMethod:
     """An instance of the method called ``method`` with ``params`` (or ``method`` itself)."""
-    if isinstance(method, FillMethod):
-        if params:
-            raise ParameterError("Pass parameters either in the FillMethod instance or as keywords, not both.")
-        return method
-    _load()
-    if method not in _REGISTRY:
-        raise ParameterError(
-            f"The 'method' parameter of fill must be one of {sorted(_REGISTRY)}. Got {method!r} instead."
-        )
-    cls = _REGISTRY[method]
-    unknown = set(params) - set(cls.param_names())
-    if unknown:
-        raise ParameterError(
-            f"Fill method {method!r} has no parameter(s) {sorted(unknown)}; "
-            f"its parameters are {list(cls.param_names())}."
-        )
-    return cls(**params)
+    return _REGISTRY.get(method, **params)
 
 
 def fillable_mask(

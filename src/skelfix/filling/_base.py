@@ -10,12 +10,13 @@ so no method can change an observed sample or fill past ``max_gap_s``.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .._registry import ParamClass
 from ..flags import runs
 from ..skeleton import Skeleton
 
@@ -37,34 +38,18 @@ class Gap:
 
 def gaps(fillable: NDArray[np.bool_], /) -> list[Gap]:
     """Every gap in a ``(n_frames, n_joints)`` mask, joint by joint, in time order."""
-    out = []
+    out: list[Gap] = []
     for j in np.flatnonzero(fillable.any(axis=0)):   # joints with no gap cost nothing
         out.extend(Gap(int(j), a, b) for a, b in runs(fillable[:, j]))
     return out
 
 
 @dataclass(frozen=True, kw_only=True)
-class FillMethod:
+class FillMethod(ParamClass):
     """Base class of fill methods. Subclasses set ``name`` and implement :meth:`fill_array`."""
 
-    name: ClassVar[str] = ""
-    #: one line for ``--help`` and the docs
-    summary: ClassVar[str] = ""
     #: True when the method needs a skeleton hierarchy (bone-based methods)
     needs_hierarchy: ClassVar[bool] = False
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Raise :class:`~skelfix.ParameterError` (via ``check_param``) for a bad parameter."""
-
-    def get_params(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def param_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
 
     def fill_array(
         self,
@@ -97,7 +82,3 @@ class FillMethod:
             not estimate" and the sample stays missing.
         """
         raise NotImplementedError
-
-    def __repr__(self) -> str:
-        params = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"{type(self).__name__}({params})"

@@ -2,65 +2,37 @@
 
 from __future__ import annotations
 
-from importlib import import_module
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._errors import ParameterError, check_param
+from .._errors import check_param
+from .._registry import Registry
 from ..flags import runs
 from ..motion import Motion
 from ._base import SmoothMethod
 
 __all__ = ["smooth", "methods", "get_method", "register", "SmoothMethod"]
 
-_REGISTRY: dict[str, type[SmoothMethod]] = {}
 _MODULES = ("mean", "holt", "one_euro", "butterworth", "savgol")
-_LOADED = False
+_REGISTRY: Registry[SmoothMethod] = Registry(__name__, _MODULES, base=SmoothMethod, caller="smooth",
+                                             kind="Smoothing method")
 
 
 def register(cls: type[SmoothMethod]) -> type[SmoothMethod]:
-    if not cls.name:
-        raise TypeError(f"{cls.__name__} has no 'name'")
-    _REGISTRY[cls.name] = cls
-    return cls
-
-
-def _load() -> None:
-    global _LOADED
-    if _LOADED:
-        return
-    for mod in _MODULES:
-        try:
-            import_module(f".{mod}", __name__)
-        except ModuleNotFoundError as e:
-            if e.name != f"{__name__}.{mod}":
-                raise
-    _LOADED = True
+    """Class decorator adding a smoothing method to the registry under ``cls.name``."""
+    return _REGISTRY.register(cls)
 
 
 def methods() -> dict[str, type[SmoothMethod]]:
-    _load()
-    return dict(_REGISTRY)
+    """Registered smoothing methods by name."""
+    return _REGISTRY.all()
 
 
 def get_method(method: str | SmoothMethod, /, **params: Any) -> SmoothMethod:
-    if isinstance(method, SmoothMethod):
-        return method
-    _load()
-    if method not in _REGISTRY:
-        raise ParameterError(
-            f"The 'method' parameter of smooth must be one of {sorted(_REGISTRY)}. Got {method!r} instead."
-        )
-    cls = _REGISTRY[method]
-    unknown = set(params) - set(cls.param_names())
-    if unknown:
-        raise ParameterError(
-            f"Smoothing method {method!r} has no parameter(s) {sorted(unknown)}; "
-            f"its parameters are {list(cls.param_names())}."
-        )
-    return cls(**params)
+    """An instance of the smoother called ``method`` with ``params`` (or ``method`` itself)."""
+    return _REGISTRY.get(method, **params)
 
 
 def smooth_array(positions: NDArray[np.float64], time: NDArray[np.float64], /, *,

@@ -8,34 +8,23 @@ ever sees a NaN (scipy filters would spread it).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
+
+from .._registry import ParamClass
 
 __all__ = ["SmoothMethod"]
 
 
 @dataclass(frozen=True, kw_only=True)
-class SmoothMethod:
-    name: ClassVar[str] = ""
-    summary: ClassVar[str] = ""
+class SmoothMethod(ParamClass):
+    """Base class of smoothing methods. Subclasses set ``name`` and implement :meth:`smooth_run`."""
+
     #: True if the output at frame i depends only on frames <= i (usable live)
     causal: ClassVar[bool] = False
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Raise :class:`~skelfix.ParameterError` (via ``check_param``) for a bad parameter."""
-
-    def get_params(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def param_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
 
     def smooth_run(self, values: NDArray[np.float64], time: NDArray[np.float64], /) -> NDArray[np.float64]:
         """Smoothed ``(n, 3)`` values of one gap-free run (n >= 1)."""

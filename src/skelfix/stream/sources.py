@@ -165,7 +165,7 @@ def frames_to_motions(frames: Iterable[SourceFrame | StreamFrame], /, *, skeleto
         conf = None
         if all(f.confidence is not None for f in fs):
             conf = np.stack([f.confidence for f in fs])
-        filled = None
+        filled: Any = None
         if fs and all(isinstance(f, StreamFrame) for f in fs):
             filled = np.stack([f.filled for f in fs])
         out.append(Motion(positions=np.stack([f.positions for f in fs]),
