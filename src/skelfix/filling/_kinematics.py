@@ -33,11 +33,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
+from scipy.linalg import get_lapack_funcs
 from scipy.spatial.transform import Rotation
 
 from ..flags import runs
@@ -163,6 +164,102 @@ def exp_map(d0: NDArray[np.float64], rotvec: NDArray[np.float64]) -> NDArray[np.
     return Rotation.from_rotvec(rotvec).apply(d0)
 
 
+# -- fast exact replicas of scipy's CubicSpline (not-a-knot) and PchipInterpolator ---------------
+# scipy's constructors spend ~0.2-0.4 ms per call on input checks and PPoly set-up, which
+# dominated the long-gap path (several splines per gap and pseudo-gap). These do the same
+# arithmetic in the same order (slopes from LAPACK ``gtsv`` on the same banded system, the same
+# PPoly coefficients and power-sum evaluation), so the values match scipy's; anything unusual
+# (fewer than 4 / 2 points, non-finite input) goes to scipy itself.
+
+_GTSV = get_lapack_funcs(("gtsv",), (np.zeros(1),))[0]
+
+
+def _hermite_eval(x: NDArray[np.float64], y: NDArray[np.float64], dydx: NDArray[np.float64],
+                  xq: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:class:`scipy.interpolate.CubicHermiteSpline` ``(x, y, dydx)(xq)`` for ``(n, d)`` ``y``."""
+    i = np.clip(np.searchsorted(x, xq, side="right") - 1, 0, x.size - 2)
+    dx = (x[1:] - x[:-1])[i][:, None]
+    y0 = y[i]
+    slope = (y[i + 1] - y0) / dx
+    d0 = dydx[i]
+    t = (d0 + dydx[i + 1] - 2 * slope) / dx
+    c0 = t / dx
+    c1 = (slope - d0) / dx - t
+    s = (xq - x[i])[:, None]
+    z2 = s * s
+    return ((y0 + d0 * s) + c1 * z2) + c0 * (z2 * s)
+
+
+def cubic_spline_at(x: NDArray[np.float64], y: NDArray[np.float64], xq: NDArray[np.float64]
+                    ) -> NDArray[np.float64]:
+    """``CubicSpline(x, y, axis=0)(xq)`` (not-a-knot) for ``(n, d)`` ``y``, without its overhead."""
+    n = x.size
+    if n < 4 or y.ndim != 2 or not (np.isfinite(x).all() and np.isfinite(y).all()):
+        return np.asarray(CubicSpline(x, y, axis=0)(xq), dtype=np.float64)
+    dx = np.diff(x)
+    if (dx <= 0).any():
+        return np.asarray(CubicSpline(x, y, axis=0)(xq), dtype=np.float64)
+    dxr = dx[:, None]
+    slope = np.diff(y, axis=0) / dxr
+    diag = np.empty(n)
+    diag[1:-1] = 2 * (dx[:-1] + dx[1:])
+    du = np.empty(n - 1)
+    du[1:] = dx[:-1]
+    dl = np.empty(n - 1)
+    dl[:-1] = dx[1:]
+    b = np.empty_like(y)
+    b[1:-1] = 3 * (dxr[1:] * slope[:-1] + dxr[:-1] * slope[1:])
+    diag[0] = dx[1]
+    du[0] = x[2] - x[0]
+    d = x[2] - x[0]
+    b[0] = ((dxr[0] + 2 * d) * dxr[1] * slope[0] + dxr[0] ** 2 * slope[1]) / d
+    diag[-1] = dx[-2]
+    dl[-1] = x[-1] - x[-3]
+    d = x[-1] - x[-3]
+    b[-1] = (dxr[-1] ** 2 * slope[-2] + (2 * d + dxr[-1]) * dxr[-2] * slope[-1]) / d
+    _, _, _, s, info = _GTSV(dl, diag, du, b, 1, 1, 1, 1)
+    if info != 0:
+        return np.asarray(CubicSpline(x, y, axis=0)(xq), dtype=np.float64)
+    return _hermite_eval(x, y, s, xq)
+
+
+def _pchip_edge(h0: Any, h1: Any, m0: NDArray[np.float64], m1: NDArray[np.float64]
+                ) -> NDArray[np.float64]:
+    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    mask = np.sign(d) != np.sign(m0)
+    mask2 = (np.sign(m0) != np.sign(m1)) & (np.abs(d) > 3. * np.abs(m0))
+    mmm = (~mask) & mask2
+    d[mask] = 0.
+    d[mmm] = 3. * m0[mmm]
+    return d
+
+
+def pchip_at(x: NDArray[np.float64], y: NDArray[np.float64], xq: NDArray[np.float64]
+             ) -> NDArray[np.float64]:
+    """``PchipInterpolator(x, y, axis=0)(xq)`` for ``(n, d)`` ``y``, without its overhead."""
+    from scipy.interpolate import PchipInterpolator
+
+    n = x.size
+    if n < 3 or y.ndim != 2 or not (np.isfinite(x).all() and np.isfinite(y).all()) \
+            or (np.diff(x) <= 0).any():
+        return np.asarray(PchipInterpolator(x, y, axis=0)(xq), dtype=np.float64)
+    xv = x[:, None]
+    hk = xv[1:] - xv[:-1]
+    mk = (y[1:] - y[:-1]) / hk
+    smk = np.sign(mk)
+    condition = (smk[1:] != smk[:-1]) | (mk[1:] == 0) | (mk[:-1] == 0)
+    w1 = 2 * hk[1:] + hk[:-1]
+    w2 = hk[1:] + 2 * hk[:-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        whmean = (w1 / mk[:-1] + w2 / mk[1:]) / (w1 + w2)
+    dk = np.zeros_like(y)
+    dk[1:-1][condition] = 0.0
+    dk[1:-1][~condition] = 1.0 / whmean[~condition]
+    dk[0] = _pchip_edge(hk[0], hk[1], mk[0], mk[1])
+    dk[-1] = _pchip_edge(hk[-1], hk[-2], mk[-1], mk[-2])
+    return _hermite_eval(x, y, dk, xq)
+
+
 @dataclass
 class BoneGap:
     """One gap of one bone, in the local frame, over a window of context frames around it.
@@ -256,7 +353,7 @@ def spline_fill_gap(est: NDArray[np.float64], time: NDArray[np.float64], j: int,
         for c in range(3):
             dst[:, c] = np.interp(time[s:e], time[ki], est[ki, j, c])
         return
-    dst[:] = CubicSpline(time[ki], est[ki, j], axis=0)(time[s:e])
+    dst[:] = cubic_spline_at(time[ki], est[ki, j], time[s:e])
 
 
 def _frames_for(est: NDArray[np.float64], torso: NDArray[np.float64], skeleton: Skeleton, j: int,
@@ -493,20 +590,18 @@ def local_spline_dirs(bg: BoneGap) -> NDArray[np.float64]:
     k = bg.known
     if int(k.sum()) < 4:
         return static_dirs(bg)
-    return CubicSpline(bg.tau[k], bg.dirs[k], axis=0)(bg.tau[bg.gap])
+    return cubic_spline_at(bg.tau[k], bg.dirs[k], bg.tau[bg.gap])
 
 
 def world_pchip_dirs(bg: BoneGap) -> NDArray[np.float64]:
     """Like :func:`world_spline_dirs` with a shape-preserving PCHIP curve (no overshoot)."""
-    from scipy.interpolate import PchipInterpolator
-
     if bg.joint_w is None or bg.parent_w is None or bg.frames is None:
         return static_dirs(bg)
     k = bg.known
     if int(k.sum()) < 2:
         return static_dirs(bg)
     jw = bg.joint_w
-    w = bg.world_curve("pchip", lambda: PchipInterpolator(bg.tau[k], jw[k], axis=0)(bg.tau[bg.gap]))
+    w = bg.world_curve("pchip", lambda: pchip_at(bg.tau[k], jw[k], bg.tau[bg.gap]))
     return np.einsum("nkc,nk->nc", bg.frames[bg.gap], w - bg.parent_w[bg.gap])
 
 
@@ -522,7 +617,7 @@ def world_spline_dirs(bg: BoneGap) -> NDArray[np.float64]:
     if int(k.sum()) < 4:
         return static_dirs(bg)
     jw = bg.joint_w
-    w = bg.world_curve("spline", lambda: CubicSpline(bg.tau[k], jw[k], axis=0)(bg.tau[bg.gap]))
+    w = bg.world_curve("spline", lambda: cubic_spline_at(bg.tau[k], jw[k], bg.tau[bg.gap]))
     v = w - bg.parent_w[bg.gap]
     return np.einsum("nkc,nk->nc", bg.frames[bg.gap], v)
 
