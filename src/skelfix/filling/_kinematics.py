@@ -21,8 +21,9 @@ Frames
     reference axis is chosen once per gap from its edge frames, so the frame never switches inside
     a gap.
 
-Directions on the sphere use :class:`scipy.spatial.transform.Rotation` rotation vectors (the log
-and exp maps at the gap's edge direction), not hand-written quaternion code.
+Directions on the sphere use rotation vectors (the log and exp maps at the gap's edge direction),
+computed exactly as :class:`scipy.spatial.transform.Rotation` computes them; the hot loops inline
+that arithmetic (and scipy's cubic-spline and PCHIP evaluation) to skip per-call object set-up.
 
 The root (and any joint whose parent is unknown somewhere in its gap) has no bone to rotate; it is
 filled per coordinate with a cubic spline through the observed context on both sides (documented
@@ -149,8 +150,16 @@ def torso_axes(positions: NDArray[np.float64], time: NDArray[np.float64], skelet
 
 def log_map(d0: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float64]:
     """Rotation vectors turning unit ``d0`` (3,) onto each unit row of ``d`` (m, 3), minimal angle."""
-    cr = np.cross(d0, d)
-    s = np.linalg.norm(cr, axis=1)
+    d = np.asarray(d, dtype=np.float64)
+    d0 = np.asarray(d0, dtype=np.float64)
+    if d.ndim != 2 or d0.shape != (3,):
+        cr = np.cross(d0, d)
+        s = np.linalg.norm(cr, axis=1)
+    else:  # np.cross / np.linalg.norm written out (same operations, without their overhead)
+        a0, a1, a2 = d0
+        b0, b1, b2 = d[:, 0], d[:, 1], d[:, 2]
+        cr = np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
+        s = np.sqrt(np.add.reduce(cr * cr, axis=1))
     c = d @ d0
     ang = np.arctan2(s, c)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -160,9 +169,29 @@ def log_map(d0: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float
 
 
 def exp_map(d0: NDArray[np.float64], rotvec: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``d0`` (3,) turned by each rotation vector (m, 3)."""
-    return Rotation.from_rotvec(rotvec).apply(d0)
+    """``d0`` (3,) turned by each rotation vector (m, 3).
 
+    The same arithmetic as ``Rotation.from_rotvec(rotvec).apply(d0)`` (rotation vector ->
+    quaternion -> matrix -> product) without the object set-up; a single rotation, or unusual
+    shapes, go to :class:`~scipy.spatial.transform.Rotation` itself.
+    """
+    rv = np.asarray(rotvec, dtype=np.float64)
+    d0 = np.asarray(d0, dtype=np.float64)
+    if rv.ndim != 2 or rv.shape[0] < 2 or rv.shape[1] != 3 or d0.shape != (3,):
+        return np.asarray(Rotation.from_rotvec(rv).apply(d0), dtype=np.float64)
+    x, y, z = rv[:, 0], rv[:, 1], rv[:, 2]
+    angle = np.sqrt(x * x + y * y + z * z)
+    small = angle <= 1e-3
+    a2 = angle * angle
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(small, 0.5 - a2 / 48 + a2 * a2 / 3840, np.sin(angle / 2) / angle)
+    qx, qy, qz, qw = x * scale, y * scale, z * scale, np.cos(angle / 2)
+    x2, y2, z2, w2 = qx * qx, qy * qy, qz * qz, qw * qw
+    xy, zw, xz, yw, yz, xw = qx * qy, qz * qw, qx * qz, qy * qw, qy * qz, qx * qw
+    M = np.stack([x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw),
+                  2 * (xy + zw), -x2 + y2 - z2 + w2, 2 * (yz - xw),
+                  2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2], axis=1).reshape(-1, 3, 3)
+    return np.asarray(np.einsum("ijk,k->ij", M, d0), dtype=np.float64)
 
 # -- fast exact replicas of scipy's CubicSpline (not-a-knot) and PchipInterpolator ---------------
 # scipy's constructors spend ~0.2-0.4 ms per call on input checks and PPoly set-up, which
