@@ -61,8 +61,15 @@ Length = Literal["calibrated", "edges"]
 _EPS = 1e-9
 
 
+def _rownorm(v: NDArray[np.float64], keepdims: bool = False) -> NDArray[np.float64]:
+    """``np.linalg.norm(v, axis=-1, keepdims=keepdims)`` for real ``v``: the same sum of squares
+    (``sqrt(add.reduce(v * v))``), without the wrapper's overhead (it runs per gap)."""
+    sq = np.add.reduce(v * v, axis=-1, keepdims=True) if keepdims else np.add.reduce(v * v, axis=-1)
+    return np.asarray(np.sqrt(sq), dtype=np.float64)
+
+
 def _normalize(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    n = _rownorm(v, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         return v / n
 
@@ -159,7 +166,7 @@ def log_map(d0: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float
         a0, a1, a2 = d0
         b0, b1, b2 = d[:, 0], d[:, 1], d[:, 2]
         cr = np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
-        s = np.sqrt(np.add.reduce(cr * cr, axis=1))
+        s = _rownorm(cr)
     c = d @ d0
     ang = np.arctan2(s, c)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -509,7 +516,7 @@ def bone_fill(
             bw = est[a:b, j] - est[a:b, p]
             loc = np.einsum("nkc,nk->nc", F, bw)  # F^T @ b
             dirs = _normalize(loc)
-            known = np.isfinite(dirs).all(axis=1) & (np.linalg.norm(loc, axis=1) > _EPS)
+            known = np.isfinite(dirs).all(axis=1) & (_rownorm(loc) > _EPS)
             gap = np.zeros(b - a, dtype=bool)
             gap[s - a:e - a] = True
             known &= ~gap
@@ -687,8 +694,29 @@ def hermite_short_gaps(est: NDArray[np.float64], time: NDArray[np.float64],
     far back (forward) the edge slopes reach: 1 = the next frame, 2 = two frames (less noise).
     Returns the frames written and their values; ``write=False`` only returns them.
     """
-    rows_out: list[NDArray[np.int64]] = []
-    vals_out: list[NDArray[np.float64]] = []
+
+    for rows, vals in _hermite_short(est, time, torso, skeleton, j, spans, frame=frame,
+                                     length=length, lengths=lengths, world_weights=(world_weight,),
+                                     tangent_frames=tangent_frames):
+        if write:
+            est[rows, j] = vals
+        return rows, vals
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _hermite_short(est: NDArray[np.float64], time: NDArray[np.float64],
+                   torso: NDArray[np.float64], skeleton: Skeleton, j: int,
+                   spans: list[tuple[int, int]], *, frame: Frame, length: Length,
+                   lengths: NDArray[np.float64], world_weights: tuple[float, ...],
+                   tangent_frames: int = 1
+                   ) -> list[tuple[NDArray[np.int64], NDArray[np.float64]]]:
+    """:func:`hermite_short_gaps` (``write=False``) for several ``world_weights`` at once.
+
+    Everything but the final mix is shared, so :func:`select_short_settings` pays for it once per
+    ``tangent_frames``; each result is exactly what a separate call would return.
+    """
+    rows_out: list[list[NDArray[np.int64]]] = [[] for _ in world_weights]
+    vals_out: list[list[NDArray[np.float64]]] = [[] for _ in world_weights]
     n = est.shape[0]
     S = np.array([a for a, _ in spans])
     E = np.array([b for _, b in spans])
@@ -741,7 +769,7 @@ def hermite_short_gaps(est: NDArray[np.float64], time: NDArray[np.float64],
             return np.einsum("...kc,...k->...c", frames_at(ix), est[ix, j] - est[ix, p])
 
         l0, l1 = local(a0[sel]), local(a1[sel])
-        len0, len1 = np.linalg.norm(l0, axis=1), np.linalg.norm(l1, axis=1)
+        len0, len1 = _rownorm(l0), _rownorm(l1)
         d0, d1 = _normalize(l0), _normalize(l1)
         w0, w1 = _normalize(local(b0[sel])), _normalize(local(b1[sel]))
         ok0 = has0[sel] & np.isfinite(w0).all(axis=1)
@@ -756,25 +784,29 @@ def hermite_short_gaps(est: NDArray[np.float64], time: NDArray[np.float64],
         else:
             blen = np.full(us.shape, float(lengths[j]))
         ixs = idx[sel]
-        world = np.einsum("...kc,...c->...k", frames_at(ixs), dirs) * blen[..., None] + est[ixs, p]
-        if world_weight > 0:
-            world = (1.0 - world_weight) * world + world_weight * wcurve[sel]
-        ok = good[:, None] & valid[sel] & np.isfinite(world).all(axis=2)
-        rows_out.append(ixs[ok])
-        vals_out.append(world[ok])
+        world0 = np.einsum("...kc,...c->...k", frames_at(ixs), dirs) * blen[..., None] + est[ixs, p]
+        base_ok = good[:, None] & valid[sel]
+        for w_i, world_weight in enumerate(world_weights):
+            world = world0
+            if world_weight > 0:
+                world = (1.0 - world_weight) * world0 + world_weight * wcurve[sel]
+            ok = base_ok & np.isfinite(world).all(axis=2)
+            rows_out[w_i].append(ixs[ok])
+            vals_out[w_i].append(world[ok])
         world_only[sel[~good]] = True
     sel = np.flatnonzero(world_only)
     if sel.size:
         curve = wcurve[sel]
         ixs = idx[sel]
         ok = valid[sel] & np.isfinite(curve).all(axis=2)
-        rows_out.append(ixs[ok])
-        vals_out.append(curve[ok])
-    rows = np.concatenate(rows_out) if rows_out else np.zeros(0, dtype=np.int64)
-    vals = np.concatenate(vals_out) if vals_out else np.zeros((0, 3))
-    if write:
-        est[rows, j] = vals
-    return rows, vals
+        for w_i in range(len(world_weights)):
+            rows_out[w_i].append(ixs[ok])
+            vals_out[w_i].append(curve[ok])
+    out = []
+    for ro, vo in zip(rows_out, vals_out, strict=True):
+        out.append((np.concatenate(ro) if ro else np.zeros(0, dtype=np.int64),
+                    np.concatenate(vo) if vo else np.zeros((0, 3))))
+    return out
 
 
 #: (tangent_frames, world_weight) settings :func:`select_short_settings` chooses from
@@ -817,9 +849,14 @@ def select_short_settings(est: NDArray[np.float64], time: NDArray[np.float64],
     est[rows, j] = np.nan
     best, best_err = (1, 0.5), np.inf
     try:
+        results: dict[tuple[int, float], tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+        for tf in dict.fromkeys(t for t, _ in SHORT_SETTINGS):
+            wws = tuple(w for t, w in SHORT_SETTINGS if t == tf)
+            got = _hermite_short(est, time, torso, skeleton, j, spans, frame=frame, length=length,
+                                 lengths=lengths, world_weights=wws, tangent_frames=tf)
+            results.update({(tf, w): rv for w, rv in zip(wws, got, strict=True)})
         for tf, ww in SHORT_SETTINGS:
-            r, v = hermite_short_gaps(est, time, torso, skeleton, j, spans, frame=frame, length=length,
-                                      lengths=lengths, world_weight=ww, tangent_frames=tf, write=False)
+            r, v = results[(tf, ww)]
             if r.size != rows.size:
                 continue
             order = np.argsort(r, kind="stable")

@@ -40,6 +40,7 @@ from ._kinematics import (
     BoneGap,
     Frame,
     Length,
+    _rownorm,
     bone_fill,
     local_spline_dirs,
     static_dirs,
@@ -128,7 +129,7 @@ def fused_dirs(bg: BoneGap, static: NDArray[np.float64], dynamic: NDArray[np.flo
 
 def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
     with np.errstate(invalid="ignore", divide="ignore"):
-        return v / np.linalg.norm(v, axis=1, keepdims=True)
+        return v / _rownorm(v, keepdims=True)
 
 
 def pseudo_gaps(bg: BoneGap, margin: int = 4) -> list[tuple[int, int]]:
@@ -189,8 +190,8 @@ def validated_dirs(bg: BoneGap, candidates: dict[str, Candidate], *, mode: str, 
                                       or not sub.alt[kf[1]].known[[sub.i0, sub.i1]].all()):
                 err[kf] = np.inf
                 continue
-            e = np.linalg.norm(_candidate_dirs(sub, kf[1], candidates[kf[0]]) - truth, axis=1)
-            err[kf] += float(np.mean(e)) if np.isfinite(e).all() else np.inf
+            e = _rownorm(_candidate_dirs(sub, kf[1], candidates[kf[0]]) - truth)
+            err[kf] += float(e.sum() / e.size) if np.isfinite(e).all() else np.inf  # = np.mean
     err = {kf: v / len(spans) for kf, v in err.items()}
     ok = {kf: v for kf, v in err.items() if np.isfinite(v) and np.isfinite(est[kf]).all()}
     named = {name[kf]: v for kf, v in err.items()}
