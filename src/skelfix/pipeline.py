@@ -165,12 +165,16 @@ def expected_errors(
     out: list[dict[str, Any]] = []
     measured: list[tuple[int, int, float]] = []   # joint, length, error (m) per pseudo-gap
     own: list[list[float]] = []
+    # per joint, contiguous; cumulative count of unmeasured frames (a span is complete when 0)
+    err_t = np.ascontiguousarray(err_frame.T)
+    n_bad = np.zeros((nj, n + 1), dtype=np.int64)
+    np.cumsum(~np.isfinite(err_t), axis=1, out=n_bad[:, 1:])
     for (j, _a, _b), mine in zip(gaps_, spans, strict=True):
         es = []
         for pa, pb in mine:
-            e = err_frame[pa:pb, j]
-            if np.isfinite(e).all():
-                es.append(float(e.mean()))
+            if n_bad[j, pb] == n_bad[j, pa]:
+                e = err_t[j, pa:pb]
+                es.append(float(e.sum() / e.size))   # = e.mean()
                 measured.append((j, pb - pa, es[-1]))
         own.append(es)
     mj = np.array([t[0] for t in measured], dtype=np.int64)
@@ -190,7 +194,9 @@ def expected_errors(
         m = b - a
         src: str | None = "pseudo-gaps beside it"
         if es:
-            v: float | None = float(np.mean(es))
+            # = np.mean(es) (one or two pseudo-gaps, without the array round trip)
+            v: float | None = (es[0] if len(es) == 1 else (es[0] + es[1]) / 2 if len(es) == 2
+                               else float(np.mean(es)))
         else:
             v = like(j, m)
             src = "similar gaps" if v is not None else None

@@ -369,6 +369,17 @@ def median_lengths(positions: NDArray[np.float64], skeleton: Skeleton, /) -> NDA
     return out
 
 
+def _measured_bones(positions: NDArray[np.float64], skeleton: Skeleton, /) -> NDArray[np.float64]:
+    """1.0 for each joint whose bone (from its parent) has both ends present in some frame, else
+    NaN: exactly where :func:`median_lengths` is finite, without computing the medians."""
+    out = np.full(skeleton.n_joints, np.nan)
+    present: NDArray[np.bool_] = np.asarray(np.isfinite(positions).all(axis=2))
+    for j, p in enumerate(skeleton.parents):
+        if p >= 0 and (present[:, j] & present[:, p]).any():
+            out[j] = 1.0
+    return out
+
+
 def spline_fill_gap(est: NDArray[np.float64], time: NDArray[np.float64], j: int, s: int, e: int,
                     context: int, *, out: NDArray[np.float64] | None = None) -> None:
     """Per-coordinate cubic spline through up to ``context`` known frames on each side.
@@ -457,7 +468,8 @@ def bone_fill(
     frame
         ``"torso"`` or ``"parent"`` (see the module notes).
     lengths
-        Bone lengths per joint (m); the median over present frames when None.
+        Bone lengths per joint (m); the median over present frames when None (with
+        ``length="edges"`` only whether each bone was ever measured matters).
     length
         ``"calibrated"``: every rebuilt bone has the calibrated length ``lengths[j]`` (the paper);
         ``"edges"``: the bone's length changes linearly in time from its measured length at the
@@ -481,7 +493,10 @@ def bone_fill(
     est = positions
     n = est.shape[0]
     if lengths is None:
-        lengths = median_lengths(est, skeleton)
+        # with length="edges" a length value is never used, only whether the bone was ever
+        # measured (finite median <=> some frame has both ends), so skip the 18 000-frame median
+        lengths = (_measured_bones(est, skeleton) if length == "edges"
+                   else median_lengths(est, skeleton))
     torso = torso_axes(est, time, skeleton)
     parents = skeleton.parents
     for j in skeleton.order:
