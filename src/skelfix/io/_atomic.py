@@ -11,7 +11,7 @@ from typing import IO, Any
 
 from .._errors import OverwriteError
 
-__all__ = ["atomic_write", "atomic_path", "refuse_input_overwrite"]
+__all__ = ["atomic_write", "atomic_path", "write_text", "refuse_input_overwrite"]
 
 
 def _umask_mode() -> int:
@@ -86,3 +86,16 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def write_text(path: str | os.PathLike[str], text: str, /) -> None:
+    """Write ``text`` atomically as UTF-8, gzip-compressed (reproducibly, mtime 0) when the name ends in .gz."""
+    p = Path(path)
+    if p.name.lower().endswith(".gz"):
+        import gzip
+
+        with atomic_write(p, "wb") as fb:
+            fb.write(gzip.compress(text.encode("utf-8"), mtime=0))
+    else:
+        with atomic_write(p, "w", encoding="utf-8") as fh:
+            fh.write(text)

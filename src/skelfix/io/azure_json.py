@@ -31,7 +31,7 @@ from .._errors import FileFormatError, ParameterError
 from ..motion import Motion
 from ..skeletons import get as get_skeleton
 from . import FormatSpec, register
-from ._atomic import atomic_write
+from ._atomic import write_text
 from ._common import base_meta, clean_time, read_text
 
 __all__ = ["read_azure_json", "write_azure_json", "read_orientations"]
@@ -202,15 +202,7 @@ def write_azure_json(motion: Motion | Sequence[Motion], path: str | Path, /, *,
         "frames": [{"frame_id": i, "timestamp_usec": t, "num_bodies": len(b), "bodies": b}
                    for i, (t, b) in enumerate(sorted(frames.items()))],
     }
-    text = json.dumps(doc, allow_nan=False)
-    if p.name.lower().endswith(".gz"):
-        import gzip
-
-        with atomic_write(p, "wb") as fb:
-            fb.write(gzip.compress(text.encode("utf-8"), mtime=0))
-    else:
-        with atomic_write(p, "w", encoding="utf-8") as fh:
-            fh.write(text)
+    write_text(p, json.dumps(doc, allow_nan=False))
 
 
 register(FormatSpec(

@@ -23,7 +23,6 @@ keys, history) is returned exactly as written.
 
 from __future__ import annotations
 
-import gzip
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -38,7 +37,7 @@ from ..skeleton import Skeleton
 from ..skeletons import get as get_skeleton
 from ..skeletons import names as skeleton_names
 from . import FormatSpec, register
-from ._atomic import atomic_write
+from ._atomic import write_text
 from ._common import read_text
 
 __all__ = ["read_skelfix_json", "write_skelfix_json", "SCHEMA", "VERSION", "to_dict", "from_dict"]
@@ -194,12 +193,7 @@ def write_skelfix_json(motion: Motion | Sequence[Motion], path: str | Path, /, *
     motions = [motion] if isinstance(motion, Motion) else list(motion)
     text = json.dumps(to_dict(motions), indent=indent, allow_nan=False, separators=(",", ":")
                       if indent is None else None)
-    if p.name.lower().endswith(".gz"):
-        with atomic_write(p, "wb") as f:
-            f.write(gzip.compress(text.encode("utf-8"), mtime=0))
-    else:
-        with atomic_write(p, "w", encoding="utf-8") as f:
-            f.write(text)
+    write_text(p, text)
 
 
 register(FormatSpec(
