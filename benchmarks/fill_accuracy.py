@@ -80,9 +80,8 @@ def main() -> None:
         truth = np.asarray(s.truth.positions)
         pos = truth.copy()
         sl = slice(c.start, c.stop)
-        pos[sl][c.mask] = np.nan
-        fillable = np.zeros(pos.shape[:2], dtype=bool)
-        fillable[sl] = c.mask
+        fillable = c.deleted(pos.shape[0])
+        pos[fillable] = np.nan
         for meth in args.methods:
             fm = _method(meth, params)
             t0 = _time.perf_counter()

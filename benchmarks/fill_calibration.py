@@ -53,10 +53,8 @@ def main() -> None:
         s = byid[c.sequence]
         truth = np.asarray(s.truth.positions)
         pos = truth.copy()
-        sl = slice(c.start, c.stop)
-        pos[sl][c.mask] = np.nan
-        fillable = np.zeros(pos.shape[:2], dtype=bool)
-        fillable[sl] = c.mask
+        fillable = c.deleted(pos.shape[0])
+        pos[fillable] = np.nan
         m = Motion(positions=pos, time=s.truth.time, skeleton=s.truth.skeleton)
         est = fm.fill_array(pos.copy(), s.truth.time, fillable=fillable, skeleton=s.truth.skeleton)
         wrote = fillable & np.isfinite(est).all(axis=2)

@@ -83,6 +83,15 @@ class GapCase:
     def stop(self) -> int:
         return self.start + self.length
 
+    def deleted(self, n_frames: int, /, *, offset: int = 0) -> NDArray[np.bool_]:
+        """``(n_frames, n_joints)`` mask of this case's deleted entries in frames ``offset ..``.
+
+        ``offset`` is the sequence frame the array starts at (a window cut around the gap).
+        """
+        out = np.zeros((n_frames, self.mask.shape[1]), dtype=bool)
+        out[self.start - offset:self.stop - offset] = self.mask
+        return out
+
 
 def frames_at(gap_frames_30hz: int, fps: float) -> int:
     """A gap length given in frames at 30 Hz, converted to frames at ``fps`` (at least 1)."""

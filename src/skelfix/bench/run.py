@@ -337,8 +337,7 @@ def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMet
         w = int(round(context_s * s.fps))
         a, b = max(0, c.start - w), min(n, c.stop + w)
         truth = s.truth.positions[a:b]
-        deleted = np.zeros(truth.shape[:2], dtype=bool)
-        deleted[c.start - a:c.stop - a] = c.mask
+        deleted = c.deleted(b - a, offset=a)
         inp = np.array(truth, copy=True)
         inp[deleted] = np.nan
         m_in = Motion(positions=inp, time=s.truth.time[a:b], skeleton=s.truth.skeleton,
