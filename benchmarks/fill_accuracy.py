@@ -98,7 +98,7 @@ def main() -> None:
             bl = bone_length_series(full[sl], s.truth.skeleton.parents)
             sk = s.truth.skeleton
             touch = c.mask.copy()
-            for ch, par in sk.bones:
+            for par, ch in sk.bones:  # (parent, child): bones from a deleted joint to its children
                 touch[:, ch] |= c.mask[:, par]
             d = np.abs(bl - lengths[s.id][None, :])[touch & np.isfinite(bl)] * 1000
             if d.size:
