@@ -6,7 +6,7 @@ Reads the records of one benchmark run and prints, as markdown:
 * the issue-4 target table: each method's MED pooled over a group's gaps (every pattern, gaps shorter
   than 15 frames and 15+ frames) over the pooled MED of the best per-coordinate interpolation
   (linear, pchip, spline) of each row, and the worst single row;
-* bone-length error in the filled frames (fill only, before the repair's constraint stage);
+* bone-length error in the filled frames, fill only and after the repair's constraint stage;
 * the peers (``gapfill_*``) against our versions of the same methods, on the same gaps.
 
 Run::
@@ -83,18 +83,21 @@ def main() -> None:
                 cells.append(f"{num / den:.2f} ({worst:.2f})" if den else "-")
             print(f"| {g} | {cls} | {len(keys)} | " + " | ".join(cells) + " |")
 
-    print()
     show = [m for m in ("pchip", "spline", "rigid", "pca", "kalman", "static", "dsra", "auto")
             if any(m in v for v in rows.values())]
-    print("| group | " + " | ".join(show) + " |")
-    print("|---|" + "---:|" * len(show))
-    for g in groups:
-        cells = []
-        for m in show:
-            rs = [v[m] for k, v in rows.items() if k[0] == g and m in v and v[m].get("bone_err_mm") is not None]
-            n = sum(r["n_gaps"] for r in rs)
-            cells.append(f"{sum(r['bone_err_mm'] * r['n_gaps'] for r in rs) / n:.2f}" if n else "-")
-        print(f"| {g} | " + " | ".join(cells) + " |")
+    for key in ("bone_err_mm", "bone_err_constrained_mm"):
+        if not any(v[m].get(key) is not None for v in rows.values() for m in v):
+            continue
+        print(f"\n{key} (mean over the group's gaps)\n")
+        print("| group | " + " | ".join(show) + " |")
+        print("|---|" + "---:|" * len(show))
+        for g in groups:
+            cells = []
+            for m in show:
+                rs = [v[m] for k, v in rows.items() if k[0] == g and m in v and v[m].get(key) is not None]
+                n = sum(r["n_gaps"] for r in rs)
+                cells.append(f"{sum(r[key] * r['n_gaps'] for r in rs) / n:.2f}" if n else "-")
+            print(f"| {g} | " + " | ".join(cells) + " |")
 
     print()
     print("| ours | peer | rows compared | within 5 % | peer/ours MED min - max | rows where the peer left gaps |")

@@ -272,3 +272,29 @@ def test_causal_mode_runs_the_stream_compensator(lookahead, causal_methods, expe
     assert {r["method"] for r in res if r["mode"] == "two-sided"} == {"linear", "spline"}
     assert all(r["filled_share"] is not None and r["error"] is None for r in res)
     assert res.meta["settings"]["lookahead"] == lookahead
+
+
+def test_constrained_columns_score_the_repair_constraint_stage():
+    # a rigid planar chain turning about its fixed root: linear fill cuts chords (bones too short);
+    # the constraint stage puts a deleted interior joint back on the intersection of its two
+    # bone spheres, which in the plane of motion is the truth, and a leaf at its exact length
+    from skelfix import Skeleton
+
+    sk = Skeleton.generic("planar", ["root", "a", "b", "c", "d"], [-1, 0, 1, 2, 3])
+    n = 240
+    t = np.arange(n) / 30.0
+    ang = 1.5 * t
+    rest = np.array([[0, 0], [0.30, 0.0], [0.55, 0.10], [0.75, 0.05], [0.90, 0.12]])
+    c, s_ = np.cos(ang)[:, None], np.sin(ang)[:, None]
+    pos = np.zeros((n, 5, 3))
+    pos[..., 0] = c * rest[None, :, 0] - s_ * rest[None, :, 1]
+    pos[..., 1] = s_ * rest[None, :, 0] + c * rest[None, :, 1]
+    seq = from_motion(Motion(positions=pos, time=t, skeleton=sk), id="planar")
+    res = run_benchmark(sequences=[seq], methods=["linear"], gap_frames=(15,), patterns=("joint",),
+                        modes=("two-sided", "causal"), reps=6)
+    two = next(r for r in res if r["mode"] == "two-sided")
+    assert two["bone_err_mm"] > 10.0                      # chords: far off the bone lengths
+    assert two["bone_err_constrained_mm"] < 1e-6          # exact lengths after the constraint
+    assert two["med_constrained_mm"] < 0.5 * two["med_mm"]
+    causal = next(r for r in res if r["mode"] == "causal")
+    assert causal["bone_err_constrained_mm"] is None and causal["med_constrained_mm"] is None

@@ -4,7 +4,10 @@ All distances are on the *deleted entries only*. Per gap: the mean Euclidean dis
 its deleted entries; pooled over gaps (:func:`aggregate`): ``med_mm`` is the mean of the per-gap
 MEDs, ``median_mm`` and ``p95_mm`` their median and 95th percentile, ``max_mm`` the largest single
 entry error, ``rmse_mm`` the root mean square over all deleted entries. Entries a method left NaN
-are not scored; ``filled_share`` says how many were filled.
+are not scored; ``filled_share`` says how many were filled. ``med_constrained_mm`` and
+``bone_err_constrained_mm`` score the same fills after the bone-length constraint stage
+(:func:`skelfix.constrain.project_bone_lengths` with the sequence's calibrated lengths, moving only
+the deleted entries), i.e. what ``skelfix repair`` outputs before smoothing; two-sided mode only.
 """
 
 from __future__ import annotations
@@ -35,6 +38,10 @@ class GapScore:
     acc_jump_mm_s2: list[float] = field(default_factory=list)
     joint_limit_introduced: int | None = None
     collisions_introduced: int | None = None
+    #: the same gap after :func:`skelfix.constrain.project_bone_lengths` (what ``skelfix repair``
+    #: does after the fill); None when not computed (causal mode)
+    med_constrained_mm: float | None = None
+    bone_err_constrained_mm: list[float] = field(default_factory=list)
     seconds: float = 0.0
     n_frames: int = 0
 
@@ -48,6 +55,7 @@ def score_gap(
     *,
     parents: Sequence[int],
     bone_lengths_m: NDArray[np.float64] | None = None,
+    edges: bool = True,
 ) -> GapScore:
     """Score one gap: positions in metres in, errors in millimetres out.
 
@@ -64,6 +72,8 @@ def score_gap(
     bone_lengths_m
         Calibrated length of the bone ending at each joint (NaN for roots); None skips the
         bone-length error.
+    edges
+        Score the velocity/acceleration jumps at the gap edges (False skips them).
 
     Notes
     -----
@@ -93,7 +103,7 @@ def score_gap(
             ln = np.linalg.norm(filled[fr, c] - filled[fr, p], axis=1)
             ln = ln[np.isfinite(ln)]
             s.bone_err_mm.extend((np.abs(ln - bone_lengths_m[c]) * 1000.0).tolist())
-    for j in np.flatnonzero(deleted.any(axis=0)):
+    for j in np.flatnonzero(deleted.any(axis=0)) if edges else ():
         for a, b in runs(deleted[:, j]):
             for e in (a, b):  # edge step between frames e-1 and e
                 if e - 2 < 0 or e + 1 > n - 1:
@@ -123,6 +133,9 @@ def aggregate(scores: Sequence[GapScore], /) -> dict[str, Any]:
     secs = sum(s.seconds for s in scores)
     frames = sum(s.n_frames for s in scores)
     bone = [v for s in scores for v in s.bone_err_mm]
+    bone_c = [v for s in scores for v in s.bone_err_constrained_mm]
+    med_c = [s.med_constrained_mm for s in scores if s.med_constrained_mm is not None
+             and np.isfinite(s.med_constrained_mm)]
     vel = [v for s in scores for v in s.vel_jump_mm_s]
     acc = [v for s in scores for v in s.acc_jump_mm_s2]
 
@@ -140,6 +153,8 @@ def aggregate(scores: Sequence[GapScore], /) -> dict[str, Any]:
         "max_mm": float(max(s.max_mm for s in scores if s.n_filled)) if meds.size else None,
         "rmse_mm": float(np.sqrt(sq / fil)) if fil else None,
         "bone_err_mm": _mean(bone),
+        "med_constrained_mm": _mean(med_c),
+        "bone_err_constrained_mm": _mean(bone_c),
         "vel_jump_mm_s": _mean(vel),
         "acc_jump_mm_s2": _mean(acc),
         "joint_limit_introduced": _count("joint_limit_introduced"),

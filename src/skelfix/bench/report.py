@@ -158,7 +158,8 @@ def _table(rows: Sequence[Mapping[str, Any]], methods: Sequence[str], key: str, 
 def to_markdown(records: Sequence[Mapping[str, Any]], meta: Mapping[str, Any] | None = None) -> str:
     """Markdown tables, one per (group, mode): MED (mm) with the ratio to the best baseline of the
     row, the ratio of every non-baseline method to the best per-coordinate interpolation, then p95
-    (mm), bone-length error (mm) and milliseconds per gap. Best method per row in bold
+    (mm), bone-length error (mm), bone-length error and MED after the constraint stage (two-sided
+    mode) and milliseconds per gap. Best method per row in bold
     (among methods that filled every deleted entry). A closing summary gives, per group, mode and
     gap class (shorter than / at least :data:`LONG_GAP_FRAMES`), the mean and worst ratio to the
     best interpolation (:func:`interp_ratios`)."""
@@ -186,6 +187,12 @@ def to_markdown(records: Sequence[Mapping[str, Any]], meta: Mapping[str, Any] | 
         out += _table(rows, ms, "p95_mm", nd=1, ratios=False)
         out.append("\nBone-length error in the filled frames (mm):\n")
         out += _table(rows, ms, "bone_err_mm", nd=1, ratios=False)
+        if any(r.get("bone_err_constrained_mm") is not None for r in rows):
+            out.append("\nAfter the repair's bone-length constraint stage (filled entries only): "
+                       "bone-length error (mm), then MED (mm):\n")
+            out += _table(rows, ms, "bone_err_constrained_mm", nd=2, ratios=False)
+            out.append("")
+            out += _table(rows, ms, "med_constrained_mm", nd=1, ratios=False)
         ms_rows = [{**r, "ms_per_gap": None if r.get("seconds_per_gap") is None
                     else 1000 * r["seconds_per_gap"]} for r in rows]
         out.append("\nMilliseconds per gap (one fill call on the gap's window):\n")

@@ -25,6 +25,7 @@ import numpy as np
 from .. import __version__
 from .._errors import ParameterError, SkelfixError, check_param
 from ..calibrate import bone_lengths
+from ..constrain import project_bone_lengths
 from ..filling import FillMethod, fill, get_method
 from ..filling import methods as registered_methods
 from ..motion import Motion, take_frames
@@ -371,6 +372,12 @@ def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMet
             sc = score_gap(out.positions, truth, deleted, m_in.time,
                            parents=m_in.skeleton.parents, bone_lengths_m=lengths[s.id])
             sc.seconds, sc.n_frames = dt, m_in.n_frames
+            if md == "two-sided":  # and after the repair's constraint stage (filled entries only)
+                movable = deleted & np.isfinite(out.positions[..., 0])
+                cpos = project_bone_lengths(out.positions, movable, m_in.skeleton, lengths[s.id])
+                cs = score_gap(cpos, truth, deleted, m_in.time, parents=m_in.skeleton.parents,
+                               bone_lengths_m=lengths[s.id], edges=False)
+                sc.med_constrained_mm, sc.bone_err_constrained_mm = cs.med_mm, cs.bone_err_mm
             for k, det in detectors.items():
                 attr = "joint_limit_introduced" if k == "joint_limit" else "collisions_introduced"
                 base = base_counts.get(k)
