@@ -328,3 +328,24 @@ def test_detectors_do_not_depend_on_the_camera_pose(squat: Motion) -> None:
     a, b = find_problems(squat), find_problems(moved)
     for reason in a.masks:
         np.testing.assert_array_equal(a[reason], b[reason], err_msg=reason)
+
+
+def test_injected_arm_swap_with_hands_together_follows_the_wrists() -> None:
+    # the bundled squat clip: the hands are held together in front, the thumbs too close (< 10 cm)
+    # to tell left from right by themselves; they must swap with the wrists they hang from, and the
+    # clavicles (not swapped, also close together) must not follow the shoulders
+    m = skelfix.read(skelfix.io.example_path())
+    m = m[0] if isinstance(m, list) else m
+    sk = m.skeleton
+    pos = np.array(m.positions)
+    arm = [(sk.index(f"{j}_LEFT"), sk.index(f"{j}_RIGHT"))
+           for j in ("SHOULDER", "ELBOW", "WRIST", "HAND", "HANDTIP", "THUMB")]
+    for a, b in arm:
+        pos[100:140, [a, b]] = pos[100:140, [b, a]]
+    thumbs = [sk.index("THUMB_LEFT"), sk.index("THUMB_RIGHT")]
+    apart = np.linalg.norm(m.positions[:, thumbs[0]] - m.positions[:, thumbs[1]], axis=-1)
+    assert (apart[[99, 100, 139, 140]] < 0.1).all()   # at both swap steps: too close to tell
+    base = left_right_swap(m)["left_right_swap"]
+    assert not base.any()
+    got = _new_flags(base, left_right_swap(_with(m, pos))["left_right_swap"])
+    assert got == {(f, j) for f in range(100, 140) for p in arm for j in p}

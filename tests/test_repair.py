@@ -193,3 +193,50 @@ def test_cli_repair_every_body_of_a_multi_body_file(tmp_path, capsys):
     doc = json.loads(rep.read_text())
     assert [bd["totals"]["filled"] for bd in doc["bodies"]] == [15, 4]
     assert np.isfinite(got[1].positions[50:54, 3]).all()
+
+
+# -- left/right swaps are exchanged back, not deleted ---------------------------------------------
+
+def _swapped_squat():
+    m = skelfix.read(shared("azure_kinect", "sevivi", "squatting.csv.gz"))
+    m = m[0] if isinstance(m, list) else m
+    sk = m.skeleton
+    pos = np.array(m.positions)
+    conf = np.array(m.confidence)
+    pairs = [(sk.index(f"{j}_LEFT"), sk.index(f"{j}_RIGHT")) for j in ("KNEE", "ANKLE", "FOOT")]
+    rows = slice(120, 150)
+    for left, right in pairs:
+        pos[rows, [left, right]] = pos[rows, [right, left]]
+        conf[rows, [left, right]] = conf[rows, [right, left]]
+    return m, m.replace(positions=pos, confidence=conf), pairs, rows
+
+
+def test_repair_swaps_a_swapped_leg_back_to_the_tracker_values():
+    clean, bad, pairs, rows = _swapped_squat()
+    reasons = ("missing", "low_confidence", "left_right_swap")
+    out, rep = skelfix.repair(bad, reasons=reasons, expected_error=False)
+    js = [j for p in pairs for j in p]
+    obs = clean.confidence[rows][:, js] >= 0.75
+    # every observed sample of the swapped span is the tracker's own value again, bit for bit
+    np.testing.assert_array_equal(out.positions[rows][:, js][obs], clean.positions[rows][:, js][obs])
+    assert rep.totals["swapped_back"] == 30 * len(js)
+    assert [(s["joint"], s["start"], s["stop"]) for s in rep.swapped_back] == sorted(
+        (f"{clean.joints[a]}/{clean.joints[b]}", 120, 150) for a, b in pairs)
+    assert out.filled[rows][:, js].all()                 # marked as changed by skelfix
+    assert rep.totals["flagged"]["left_right_swap"] == 30 * len(js)
+    assert "swapped back" in rep.summary()
+    # the old behaviour, on request: mask and re-estimate (values then differ from the tracker's)
+    out2, rep2 = skelfix.repair(bad, reasons=reasons, expected_error=False, swap_back=False)
+    assert rep2.totals["swapped_back"] == 0 and not rep2.swapped_back
+    assert rep2.totals["masked"] >= 30 * len(js)
+    err = np.linalg.norm(out2.positions[rows][:, js] - clean.positions[rows][:, js], axis=-1)
+    assert np.nanmean(err) > 0.005
+
+
+def test_swap_back_without_swaps_changes_nothing():
+    clean, _, _, _ = _swapped_squat()
+    out, rep = skelfix.repair(clean, reasons=("missing", "low_confidence", "left_right_swap"),
+                              expected_error=False)
+    ref, _ = skelfix.repair(clean, expected_error=False)
+    np.testing.assert_array_equal(out.positions, ref.positions)
+    assert rep.totals["swapped_back"] == 0

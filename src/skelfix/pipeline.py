@@ -53,12 +53,15 @@ class Report:
         ``"expected_error_mm"`` (mean 3-D error, mm, the same method made on same-length pseudo-gaps
         beside it; None when nothing comparable could be measured) and ``"expected_error_from"``
         unless ``repair(expected_error=False)``.
+    swapped_back
+        Every run of frames where a left/right pair was exchanged back (``repair(swap_back=True)``
+        with ``left_right_swap`` among the reasons): ``{"joint": "LEFT/RIGHT", "start", ...}``.
     left_missing
         Every run of masked or missing samples left without a value, with ``"why"``:
         ``"longer than max_gap_s"``, ``"at the start or end of the recording"`` or
         ``"the method could not estimate it"``.
     totals
-        Counts: ``flagged`` per reason, ``masked``, ``filled``, ``left_missing``,
+        Counts: ``flagged`` per reason, ``masked``, ``filled``, ``swapped_back``, ``left_missing``,
         ``unchanged_observed`` and ``samples``.
     """
 
@@ -74,6 +77,7 @@ class Report:
     flagged: tuple[Mapping[str, Any], ...] = ()
     filled: tuple[Mapping[str, Any], ...] = ()
     left_missing: tuple[Mapping[str, Any], ...] = ()
+    swapped_back: tuple[Mapping[str, Any], ...] = ()
     totals: Mapping[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
@@ -90,14 +94,16 @@ class Report:
             "flagged": [dict(s) for s in self.flagged],
             "filled": [dict(s) for s in self.filled],
             "left_missing": [dict(s) for s in self.left_missing],
+            "swapped_back": [dict(s) for s in self.swapped_back],
         }
 
     def summary(self) -> str:
         """One line for a terminal."""
         t = self.totals
+        sw = t.get("swapped_back", 0)
         return (f"{t.get('masked', 0)} samples flagged, {t.get('filled', 0)} filled with "
-                f"{self.method}, {t.get('left_missing', 0)} left missing "
-                f"({len(self.left_missing)} spans)")
+                f"{self.method}, " + (f"{sw} swapped back left/right, " if sw else "") +
+                f"{t.get('left_missing', 0)} left missing ({len(self.left_missing)} spans)")
 
 
 def expected_errors(
@@ -248,6 +254,7 @@ def repair(
     smooth_params: Mapping[str, Any] | None = None,
     detect_options: Mapping[str, Any] | None = None,
     expected_error: bool = True,
+    swap_back: bool = True,
 ) -> tuple[Motion, Report]:
     """Detect, mask, fill, constrain and (optionally) smooth one body; report what changed.
 
@@ -280,6 +287,13 @@ def repair(
         fills same-length pseudo-gaps cut into the observed data beside each gap and their mean
         error is reported (:func:`expected_errors`; smoothing is not included). About doubles the
         fill time; False skips it.
+    swap_back
+        When ``left_right_swap`` is among ``reasons``: exchange each swapped left/right pair back
+        (:func:`skelfix.detect.swap_back`; the tracker measured both joints, on the wrong sides)
+        before the other detectors run, instead of masking and re-estimating them (default). The
+        exchanged samples are marked ``filled`` in the output (skelfix changed them) and listed in
+        ``report.swapped_back``; the constraint stage does not move them. False masks and fills
+        them like any other flag.
 
     Returns
     -------
@@ -320,8 +334,19 @@ def repair(
     check_param("repair", "smooth_only_filled", smooth_only_filled,
                 isinstance(smooth_only_filled, bool), "a bool")
     rs = _reasons(reasons)
-    flags = _detect(motion, rs, detect_options or {})
-    masked_motion = _detect_mod.mask(motion, flags, reasons=rs) if rs else motion
+    swapped = np.zeros((motion.n_frames, motion.n_joints), dtype=bool)
+    work = motion
+    mask_rs = rs
+    if swap_back and "left_right_swap" in rs:
+        swaps = _detect(motion, ("left_right_swap",), detect_options or {})
+        work, swapped = _detect_mod.swap_back(motion, swaps)
+        rest = tuple(r for r in rs if r != "left_right_swap")
+        flags = (_detect(work, rest, detect_options or {}) if rest
+                 else Flags.empty(motion.n_frames, motion.joints)) | swaps
+        mask_rs = rest
+    else:
+        flags = _detect(motion, rs, detect_options or {})
+    masked_motion = _detect_mod.mask(work, flags, reasons=mask_rs) if mask_rs else work
     masked = np.isnan(masked_motion.positions[..., 0])
     from .filling import get_method
 
@@ -352,9 +377,11 @@ def repair(
             out = bone_lengths(out)
     left = masked & ~wrote
     if restore_unfilled and left.any():
-        pos = np.where(left[..., None], motion.positions, out.positions)
+        pos = np.where(left[..., None], work.positions, out.positions)
         out = out.replace(positions=pos, op="restore_unfilled", params={"n": int(left.sum())})
         left = left & np.isnan(pos[..., 0])
+    if swapped.any():  # skelfix changed these samples: say so in the output's filled mask
+        out = out.replace(filled=np.asarray(out.filled) | swapped)
 
     # -- the report -------------------------------------------------------------------------
     time = motion.time
@@ -390,15 +417,22 @@ def repair(
             if 0 < a and b < n:
                 extra["duration_s"] = float(time[b] - time[a - 1]) - dt
             left_spans.append(_span(joints[j], a, b, time, **extra))
+    swapped_spans = []
+    for a_, b_ in motion.skeleton.symmetric_pairs:
+        if a_ < b_ and swapped[:, a_].any():
+            for a, b in runs(swapped[:, a_] & swapped[:, b_]):
+                swapped_spans.append(_span(f"{joints[a_]}/{joints[b_]}", a, b, time))
+    swapped_spans.sort(key=lambda s: (s["start"], s["joint"]))
     filled_spans.sort(key=lambda s: (s["start"], s["joint"]))
     left_spans.sort(key=lambda s: (s["start"], s["joint"]))
     present_in = ~np.isnan(motion.positions[..., 0])
-    unchanged = present_in & ~masked
+    unchanged = present_in & ~masked & ~swapped
     totals = {
         "samples": int(masked.size),
         "flagged": {r: int(flags[r].sum()) for r in rs},
         "masked": int(masked.sum()),
         "filled": int(wrote.sum()),
+        "swapped_back": int(swapped.sum()),
         "left_missing": int(left.sum()),
         "unchanged_observed": int(unchanged.sum()),
     }
@@ -415,6 +449,7 @@ def repair(
         flagged=tuple(flagged),
         filled=tuple(filled_spans),
         left_missing=tuple(left_spans),
+        swapped_back=tuple(swapped_spans),
         totals=totals,
     )
     return out, report

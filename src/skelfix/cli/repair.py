@@ -49,6 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="problems to mask: 'all' or a comma list (default missing,low_confidence)")
     p.add_argument("--no-constrain", action="store_true",
                    help="do not restore calibrated bone lengths in filled frames")
+    p.add_argument("--no-swap-back", action="store_true",
+                   help="with left_right_swap among --reasons: mask and re-estimate swapped "
+                        "left/right joints instead of exchanging them back (the default)")
     p.add_argument("--restore-unfilled", action="store_true",
                    help="put the tracker's value back where a flagged sample could not be filled")
     p.add_argument("--no-expected-error", action="store_true",
@@ -109,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
                             reasons=args.reasons, constrain=not args.no_constrain,
                             smooth_only_filled=not args.smooth_all,
                             restore_unfilled=args.restore_unfilled, method_params=params,
-                            expected_error=not args.no_expected_error)
+                            expected_error=not args.no_expected_error,
+                            swap_back=not args.no_swap_back)
             repaired.append(r)
             reports.append(rep)
             if progress is not None and task is not None:

@@ -32,7 +32,7 @@ from ..flags import REASONS, Flags
 from ..motion import OBSERVED_MIN, Motion
 
 __all__ = ["low_confidence", "missing", "mask", "bone_length", "joint_limit", "collision", "jump",
-           "left_right_swap", "find_problems", "DETECTORS"]
+           "left_right_swap", "swap_back", "find_problems", "DETECTORS"]
 
 
 def missing(motion: Motion, /) -> Flags:
@@ -79,7 +79,7 @@ def mask(motion: Motion, flags: Flags, /, *, reasons: Iterable[str] | None = Non
 
 from .anatomy import bone_length, joint_limit  # noqa: E402
 from .collision import collision  # noqa: E402
-from .temporal import jump, left_right_swap  # noqa: E402
+from .temporal import jump, left_right_swap, swap_back  # noqa: E402
 
 #: reason -> detector, in the order :func:`find_problems` runs them
 DETECTORS: dict[str, Callable[..., Flags]] = {

@@ -9,7 +9,7 @@ from .._errors import check_param
 from ..flags import Flags
 from ..motion import Motion
 
-__all__ = ["jump", "left_right_swap"]
+__all__ = ["jump", "left_right_swap", "swap_back"]
 
 
 def _positive(func: str, name: str, value: object) -> None:
@@ -90,11 +90,14 @@ def left_right_swap(motion: Motion, /, *, ratio: float = 0.5, min_separation_m: 
 
     For each symmetric pair with parents (shoulders, elbows, wrists, hips, knees, ankles, ...) the cost
     of keeping the assignment between consecutive present frames, ``|L_t - L_{t-1}| + |R_t - R_{t-1}|``,
-    is compared with the swapped one, ``|L_t - R_{t-1}| + |R_t - L_{t-1}|``. A swap happens when the
+    is compared with the swapped one, ``|L_t - R_{t-1}| + |R_t - L_{t-1}|``. A pair swaps when the
     swapped cost is below ``ratio`` × the kept cost and the two joints lie at least
-    ``min_separation_m`` apart (close joints cannot be told apart). The swap state toggles at each
-    such frame; the frames in the minority state (the state held for fewer frames over the
-    recording) are flagged, for both joints of the pair.
+    ``min_separation_m`` apart (close joints cannot be told apart). Trackers swap whole limbs, so a
+    pair whose parents form a pair (the hands below the wrists, the feet below the ankles) also
+    swaps when its parent pair does, unless it clearly did not (its joints far enough apart to tell
+    and its swapped cost not below its kept cost): hands held together follow the wrists they hang
+    from. Each pair's swap state toggles at each swap; the frames in the minority state (the state
+    held for fewer frames over the recording) are flagged, for both joints of the pair.
     """
     _positive("left_right_swap", "ratio", ratio)
     _positive("left_right_swap", "min_separation_m", min_separation_m)
@@ -103,9 +106,10 @@ def left_right_swap(motion: Motion, /, *, ratio: float = 0.5, min_separation_m: 
     n, nj = motion.n_frames, motion.n_joints
     flag = np.zeros((n, nj), dtype=bool)
     events: dict[str, list[int]] = {}
-    for a, b in sk.symmetric_pairs:
-        if a > b:
-            continue
+    rank = {j: k for k, j in enumerate(sk.order)}
+    pairs = sorted(((a, b) for a, b in sk.symmetric_pairs if a < b), key=lambda p: rank[p[0]])
+    toggled_at: dict[tuple[int, int], NDArray[np.bool_]] = {}  # per pair: swap at frame f
+    for a, b in pairs:
         both = np.flatnonzero(~np.isnan(pos[:, a, 0]) & ~np.isnan(pos[:, b, 0]))
         if both.size < 2:
             continue
@@ -114,6 +118,14 @@ def left_right_swap(motion: Motion, /, *, ratio: float = 0.5, min_separation_m: 
         swap = np.linalg.norm(L[1:] - R[:-1], axis=1) + np.linalg.norm(R[1:] - L[:-1], axis=1)
         sep = np.minimum(np.linalg.norm(L[1:] - R[1:], axis=1), np.linalg.norm(L[:-1] - R[:-1], axis=1))
         toggle = (swap < ratio * keep) & (sep >= min_separation_m)
+        pa, pb = sk.parents[a], sk.parents[b]
+        up = toggled_at.get((min(pa, pb), max(pa, pb)))
+        if up is not None:  # the parent pair swapped here: follow it unless clearly not swapped
+            clear_keep = (sep >= min_separation_m) & (swap >= keep)
+            toggle |= up[both[1:]] & ~clear_keep
+        at = np.zeros(n, dtype=bool)
+        at[both[1:][toggle]] = True
+        toggled_at[(a, b)] = at
         if not toggle.any():
             continue
         state = np.concatenate(([False], np.cumsum(toggle) % 2 == 1))
@@ -123,3 +135,38 @@ def left_right_swap(motion: Motion, /, *, ratio: float = 0.5, min_separation_m: 
         flag[rows, b] = True
         events[f"{sk.joints[a]}/{sk.joints[b]}"] = [int(both[k + 1]) for k in np.flatnonzero(toggle)]
     return Flags.single("left_right_swap", flag, motion.joints, details={"toggles": events})
+
+
+def swap_back(motion: Motion, flags: Flags, /) -> tuple[Motion, NDArray[np.bool_]]:
+    """Undo the left/right swaps that :func:`left_right_swap` found, instead of deleting them.
+
+    In every frame where both joints of a symmetric pair are flagged ``left_right_swap``, the two
+    joints exchange their positions (and confidences): the tracker measured both, it only put them
+    on the wrong side, so the measurement is kept rather than masked and re-estimated.
+
+    Returns
+    -------
+    (Motion, ndarray)
+        The corrected motion (one ``swap_back`` history entry; ``filled`` unchanged) and the
+        ``(n_frames, n_joints)`` mask of the samples that were exchanged.
+    """
+    if "left_right_swap" not in flags.masks:
+        return motion, np.zeros((motion.n_frames, motion.n_joints), dtype=bool)
+    f = np.asarray(flags["left_right_swap"], dtype=bool)
+    pos = np.array(motion.positions, copy=True)
+    conf = None if motion.confidence is None else np.array(motion.confidence, copy=True)
+    done = np.zeros(f.shape, dtype=bool)
+    pairs = {}
+    for a, b in motion.skeleton.symmetric_pairs:
+        rows = np.flatnonzero(f[:, a] & f[:, b] & ~done[:, a] & ~done[:, b])
+        if rows.size == 0:
+            continue
+        pos[rows, a], pos[rows, b] = motion.positions[rows, b], motion.positions[rows, a]
+        if conf is not None:
+            conf[rows, a], conf[rows, b] = motion.confidence[rows, b], motion.confidence[rows, a]
+        done[rows, a] = done[rows, b] = True
+        pairs[f"{motion.skeleton.joints[a]}/{motion.skeleton.joints[b]}"] = int(rows.size)
+    if not done.any():
+        return motion, done
+    return motion.replace(positions=pos, confidence=conf, op="swap_back",
+                          params={"frames_per_pair": pairs}), done
