@@ -39,8 +39,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "or any other registered method")
     p.add_argument("--max-gap-s", type=float, default=1.0, metavar="S",
                    help="longest gap to fill, seconds (default 1.0); 0 = no limit")
-    p.add_argument("--report", metavar="R.json", default=None,
-                   help="write a JSON report of what was flagged, filled and left alone")
+    p.add_argument("--report", metavar="R.json|R.html", action="append", default=[],
+                   help="write a report of what was flagged, filled and left alone: .json for "
+                        "programs, .html for people (tables, a repair map and the longest "
+                        "repaired gaps; figures need matplotlib); repeatable")
     p.add_argument("--smooth", metavar="NAME", default=None,
                    help="smooth the filled samples with this method (e.g. mean, holt, one_euro)")
     p.add_argument("--smooth-all", action="store_true",
@@ -87,9 +89,13 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--max-gap-s must be >= 0 (0 = no limit); got {args.max_gap_s}")
     max_gap = None if not args.max_gap_s else float(args.max_gap_s)
     params = _params(args.param)
-    if args.report and Path(args.report).resolve() == inp.resolve():
-        raise ParameterError(f"{args.report}: the report would overwrite the input; choose another "
-                             "--report path")
+    for rp in args.report:
+        if Path(rp).resolve() in (inp.resolve(), outp.resolve()):
+            raise ParameterError(f"{rp}: the report would overwrite the "
+                                 f"{'input' if Path(rp).resolve() == inp.resolve() else 'output'}; "
+                                 "choose another --report path")
+        if Path(rp).suffix.lower() not in (".json", ".html", ".htm"):
+            raise ParameterError(f"{rp}: --report must end in .json or .html")
     got = sio.read(inp)
     bodies = got if isinstance(got, list) else [got]
     total = sum(m.n_frames for m in bodies)
@@ -122,20 +128,21 @@ def run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.stop()
     sio.write(repaired if len(repaired) > 1 else repaired[0], outp)
-    if args.report:
-        from ..io._atomic import atomic_write
+    for rp in args.report:
+        from ..io._atomic import write_text
 
-        doc = {"input": str(inp), "output": str(outp), "bodies": [rep.to_dict() for rep in reports]}
-        text = json.dumps(doc, indent=1, allow_nan=False)
-        _write_text(atomic_write, Path(args.report), text)
+        if Path(rp).suffix.lower() == ".json":
+            doc = {"input": str(inp), "output": str(outp), "bodies": [rep.to_dict() for rep in reports]}
+            text = json.dumps(doc, indent=1, allow_nan=False)
+        else:
+            from ..report_page import report_html
+
+            text = report_html(bodies, repaired, reports, source=inp.name, output=outp.name)
+        write_text(Path(rp), text)
     if not args.quiet:
         for rep in reports:
             body = "" if len(reports) == 1 else f"body {rep.body_id}: "
             print(f"{body}{rep.summary()}")
-        print(f"wrote {outp}" + (f" and {args.report}" if args.report else ""))
+        print(f"wrote {outp}" + "".join(f" and {rp}" for rp in args.report))
     return 0
 
-
-def _write_text(atomic_write: Any, path: Path, text: str) -> None:
-    with atomic_write(path, "w") as f:
-        f.write(text)

@@ -1,0 +1,286 @@
+"""A repair report a person reads: one self-contained HTML page with tables and pictures.
+
+:func:`report_html` turns what :func:`skelfix.repair` returns (and the input it was given) into a
+page for a coach, a lab notebook or a reviewer: the settings, what was found and why, what was
+filled and how sure skelfix is (the expected error of each filled span), what was left alone, a
+*repair map* (every joint over time: observed, filled — shaded by expected error —, swapped back,
+left missing) and the trajectories through the longest repaired gaps, raw against repaired. The
+figures need matplotlib (``pip install 'skelfix[plot]'``); without it the page has the tables and
+says so. Nothing is fetched when the page is opened (images are embedded).
+
+``skelfix repair IN -o OUT --report R.html`` writes it (``--report R.json`` the machine-readable
+report; both may be given).
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import io
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .export._kinematics import export_axes
+from .motion import Motion, observed_mask
+from .pipeline import Report
+
+__all__ = ["report_html"]
+
+#: categories of the repair map, in drawing order: (label, colour)
+_MAP = (("observed", "#e8ecef"), ("filled", "#2a7ab9"), ("swapped back", "#8e44ad"),
+        ("left missing", "#d7301f"))
+_MAX_ROWS = 15  # rows shown per span table; the rest is counted (all are in the JSON report)
+
+
+def _esc(x: Any) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _fmt(v: Any, nd: int = 1) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}" if np.isfinite(v) else "–"
+    return _esc(v)
+
+
+def _table(head: Sequence[str], rows: Sequence[Sequence[Any]], *, right: int = 1) -> str:
+    """A plain HTML table; columns from ``right`` on are right-aligned (numbers)."""
+    th = "".join(f"<th{' class=n' if i >= right else ''}>{_esc(h)}</th>" for i, h in enumerate(head))
+    body = "".join(
+        "<tr>" + "".join(f"<td{' class=n' if i >= right else ''}>{c}</td>" for i, c in enumerate(r))
+        + "</tr>" for r in rows)
+    return f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _png(fig: Any) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    return ("<img alt='figure' src='data:image/png;base64,"
+            + base64.b64encode(buf.getvalue()).decode("ascii") + "'>")
+
+
+def _figure_module() -> Any:
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:
+        return None
+    return Figure
+
+
+def _categories(raw: Motion, out: Motion, rep: Report) -> NDArray[np.int8]:
+    """Per sample: -1 never present, 0 observed, 1 filled, 2 swapped back, 3 left missing."""
+    cat = np.full((raw.n_frames, raw.n_joints), -1, dtype=np.int8)
+    cat[~np.isnan(raw.positions[..., 0])] = 0
+    idx = {j: k for k, j in enumerate(raw.joints)}
+    for s in rep.filled:
+        cat[s["start"]:s["stop"], idx[s["joint"]]] = 1
+    for s in rep.swapped_back:
+        for j in str(s["joint"]).split("/"):
+            cat[s["start"]:s["stop"], idx[j]] = 2
+    for s in rep.left_missing:
+        cat[s["start"]:s["stop"], idx[s["joint"]]] = 3
+    return cat
+
+
+def _repair_map(Figure: Any, raw: Motion, cat: NDArray[np.int8], rep: Report) -> str:
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    nj = raw.n_joints
+    fig = Figure(figsize=(11, max(3.0, 0.17 * nj + 1.2)), layout="constrained")
+    ax = fig.subplots()
+    t = np.asarray(raw.time, dtype=np.float64)  # the recording's own time stamps, as in the JSON
+    rgba = np.ones((nj, raw.n_frames, 4))
+    cmap = ListedColormap([c for _, c in _MAP])
+    for k in range(len(_MAP)):
+        rgba[(cat.T == k)] = cmap(k)
+    # filled samples shaded by their span's expected error (darker = less sure)
+    errs = [float(s["expected_error_mm"]) for s in rep.filled if s.get("expected_error_mm") is not None]
+    if errs:
+        top = max(float(np.percentile(errs, 95)), 1e-9)
+        idx = {j: k for k, j in enumerate(raw.joints)}
+        for s in rep.filled:
+            e = s.get("expected_error_mm")
+            if e is None:
+                continue
+            w = 0.35 + 0.65 * min(1.0, float(e) / top)
+            base = np.array([0.16, 0.48, 0.73])
+            rgba[idx[s["joint"]], s["start"]:s["stop"], :3] = 1.0 - w * (1.0 - base)
+    rgba[cat.T < 0] = (1.0, 1.0, 1.0, 1.0)
+    half = 0.5 * float(np.median(np.diff(t))) if t.size > 1 else 0.5
+    ax.imshow(rgba, aspect="auto", interpolation="nearest",
+              extent=(float(t[0]) - half, float(t[-1]) + half, nj - 0.5, -0.5))
+    ax.set_yticks(range(nj), [str(j) for j in raw.joints], fontsize=6.5)
+    ax.set_xlabel("time (s)")
+    ax.legend(handles=[Patch(color=c, label=lab) for lab, c in _MAP], loc="upper right",
+              fontsize=7, ncols=4, framealpha=0.9)
+    ax.set_title("Repair map" + (" (filled: darker = larger expected error)" if errs else ""),
+                 fontsize=10)
+    return _png(fig)
+
+
+def _trajectories(Figure: Any, raw: Motion, out: Motion, rep: Report, n: int = 3) -> str:
+    spans = sorted(rep.filled, key=lambda s: -s["n_frames"])[:n]
+    if not spans:
+        return ""
+    R = export_axes(raw)  # Y up, so "y" is height
+    t = np.asarray(raw.time, dtype=np.float64)  # the recording's own time stamps, as in the JSON
+    idx = {j: k for k, j in enumerate(raw.joints)}
+    obs = observed_mask(raw)
+    half = 0.5 * float(np.median(np.diff(t))) if t.size > 1 else 0.5
+    fig = Figure(figsize=(11, 2.6 * len(spans)), layout="constrained")
+    axs = np.atleast_2d(fig.subplots(len(spans), 3, squeeze=False))
+    for r, s in enumerate(spans):
+        j = idx[s["joint"]]
+        a, b = s["start"], s["stop"]
+        w = max(15, 2 * (b - a))
+        lo, hi = max(0, a - w), min(raw.n_frames, b + w)
+        sl = slice(lo, hi)
+        p_raw = (np.asarray(raw.positions[sl, j]) @ R.T) * 1000.0
+        p_out = (np.asarray(out.positions[sl, j]) @ R.T) * 1000.0
+        ob = obs[sl, j]
+        for c, name in enumerate("xyz"):
+            ax = axs[r, c]
+            ax.axvspan(t[a] - half, t[b - 1] + half, color="#2a7ab9", alpha=0.08, lw=0)
+            guess = np.where(~ob, p_raw[:, c], np.nan)
+            ax.plot(t[sl], np.where(ob, p_raw[:, c], np.nan), ".", ms=3, color="#555", label="observed")
+            if np.isfinite(guess).any():
+                ax.plot(t[sl], guess, "x", ms=3.5, color="#d7301f", label="tracker's guess (low confidence)")
+            ax.plot(t[sl], p_out[:, c], "-", lw=1.2, color="#2a7ab9", label="repaired")
+            ax.set_title(f"{s['joint']} {name} (mm), frames {a}-{b - 1}"
+                         + (f", expected error {s['expected_error_mm']:.0f} mm"
+                            if c == 0 and s.get("expected_error_mm") is not None else ""), fontsize=8)
+            ax.tick_params(labelsize=7)
+            if r == len(spans) - 1:
+                ax.set_xlabel("time (s)", fontsize=8)
+    axs[0, 0].legend(fontsize=6.5, loc="best")
+    return _png(fig)
+
+
+def _body_section(raw: Motion, out: Motion, rep: Report, Figure: Any) -> str:
+    t = rep.totals
+    n = max(1, int(t.get("samples", 0)))
+    parts: list[str] = []
+    title = "Body" + ("" if rep.body_id is None else f" {_esc(rep.body_id)}")
+    dur = float(raw.time[-1] - raw.time[0]) if raw.n_frames > 1 else 0.0
+    parts.append(f"<h2>{title}</h2><p>{raw.n_frames} frames, {dur:.2f} s, {raw.n_joints} joints "
+                 f"({_esc(raw.skeleton.name)}). {_esc(rep.summary())}.</p>")
+    rows = [[_esc(k.replace("_", " ")), f"{int(v)}", f"{100.0 * int(v) / n:.2f} %"]
+            for k, v in (("samples", t.get("samples", 0)), ("masked", t.get("masked", 0)),
+                         ("filled", t.get("filled", 0)), ("swapped_back", t.get("swapped_back", 0)),
+                         ("left_missing", t.get("left_missing", 0)),
+                         ("unchanged_observed", t.get("unchanged_observed", 0)))]
+    rows[1:1] = [[f"flagged: {_esc(r)}", f"{int(v)}", f"{100.0 * int(v) / n:.2f} %"]
+                 for r, v in dict(t.get("flagged", {})).items()]
+    parts.append("<h3>What was found and done</h3>" + _table(["", "samples", "share"], rows))
+    cat = _categories(raw, out, rep)
+    if Figure is not None:
+        parts.append(_repair_map(Figure, raw, cat, rep))
+    # per joint
+    per: dict[str, dict[str, Any]] = {}
+    for s in rep.filled:
+        d = per.setdefault(s["joint"], {"spans": 0, "frames": 0, "longest": 0, "err": []})
+        d["spans"] += 1
+        d["frames"] += s["n_frames"]
+        d["longest"] = max(d["longest"], s["n_frames"])
+        if s.get("expected_error_mm") is not None:
+            d["err"].append((s["n_frames"], float(s["expected_error_mm"])))
+    missing: dict[str, int] = {}
+    for s in rep.left_missing:
+        missing[s["joint"]] = missing.get(s["joint"], 0) + s["n_frames"]
+    if per or missing:
+        jr = []
+        for j in raw.joints:
+            if j not in per and j not in missing:
+                continue
+            d = per.get(j, {"spans": 0, "frames": 0, "longest": 0, "err": []})
+            e = d["err"]
+            mean_e = (sum(w * v for w, v in e) / sum(w for w, _ in e)) if e else None
+            jr.append([_esc(j), f"{d['spans']}", f"{d['frames']}", f"{d['longest']}",
+                       _fmt(mean_e), _fmt(max((v for _, v in e), default=None)),
+                       f"{missing.get(j, 0)}"])
+        parts.append("<h3>Per joint</h3><p>Expected error: the mean 3-D error (mm) the same method "
+                     "made on same-length stretches of this recording's observed data cut out "
+                     "beside each gap (frame-weighted mean over the joint's spans, and the worst "
+                     "span).</p>" + _table(["joint", "filled spans", "frames filled", "longest",
+                                             "expected error mm", "worst span mm",
+                                             "frames left missing"], jr))
+    if rep.filled:
+        longest = sorted(rep.filled, key=lambda s: (-s["n_frames"], s["start"]))
+        fr = [[_esc(s["joint"]), f"{s['start']}-{s['stop'] - 1}", f"{s['start_s']:.2f}-{s['stop_s']:.2f}",
+               f"{s['n_frames']}", _fmt(s.get("expected_error_mm"))] for s in longest[:_MAX_ROWS]]
+        more = len(longest) - len(fr)
+        parts.append("<h3>Longest filled spans</h3>" + _table(
+            ["joint", "frames", "seconds", "n", "expected error mm"], fr)
+            + (f"<p>… and {more} shorter spans (all in the JSON report).</p>" if more > 0 else ""))
+        if Figure is not None:
+            parts.append("<h3>Through the longest repaired gaps</h3><p>Dots: the tracker's observed "
+                         "samples; crosses: its own low-confidence guesses, which were replaced; "
+                         "line: the repaired motion. Shaded: the filled span.</p>"
+                         + _trajectories(Figure, raw, out, rep))
+    if rep.swapped_back:
+        sr = [[_esc(s["joint"]), f"{s['start']}-{s['stop'] - 1}", f"{s['start_s']:.2f}-{s['stop_s']:.2f}",
+               f"{s['n_frames']}"] for s in rep.swapped_back[:_MAX_ROWS]]
+        parts.append("<h3>Left/right swaps exchanged back</h3>" + _table(["pair", "frames", "seconds", "n"], sr))
+    if rep.left_missing:
+        lm = [[_esc(s["joint"]), f"{s['start']}-{s['stop'] - 1}", f"{s['n_frames']}", _esc(s["why"])]
+              for s in sorted(rep.left_missing, key=lambda s: -s["n_frames"])[:_MAX_ROWS]]
+        more = len(rep.left_missing) - len(lm)
+        parts.append("<h3>Left missing (not invented)</h3>" + _table(["joint", "frames", "n", "why"], lm, right=2)
+                     + (f"<p>… and {more} more spans.</p>" if more > 0 else ""))
+    return "\n".join(parts)
+
+
+_CSS = """body{font:14px/1.45 system-ui,sans-serif;max-width:1180px;margin:1.5em auto;padding:0 1em;color:#222}
+h1{font-size:1.5em;margin-bottom:.2em}h2{margin-top:1.6em;border-bottom:1px solid #ccc}
+table{border-collapse:collapse;margin:.5em 0 1em}td,th{padding:2px 10px;border-bottom:1px solid #eee;text-align:left}
+td.n,th.n{text-align:right;font-variant-numeric:tabular-nums}img{max-width:100%}.note{color:#666}"""
+
+
+def report_html(raw: Motion | Sequence[Motion], repaired: Motion | Sequence[Motion],
+                reports: Report | Sequence[Report], /, *, source: str = "",
+                output: str = "") -> str:
+    """The HTML page for one repaired recording (one or several bodies).
+
+    Parameters
+    ----------
+    raw, repaired, reports
+        The input given to :func:`skelfix.repair`, its output Motion and its Report (or lists of
+        them, one per body, in the same order).
+    source, output
+        File names shown on the page.
+
+    Returns
+    -------
+    str
+        A complete HTML document (UTF-8, no external resources).
+    """
+    raws = [raw] if isinstance(raw, Motion) else list(raw)
+    outs = [repaired] if isinstance(repaired, Motion) else list(repaired)
+    reps = [reports] if isinstance(reports, Report) else list(reports)
+    if not (len(raws) == len(outs) == len(reps)):
+        raise ValueError("report_html needs one raw motion, one repaired motion and one report per body")
+    from . import __version__
+
+    Figure = _figure_module()
+    r0 = reps[0] if reps else None
+    settings = "" if r0 is None else (
+        f"method <b>{_esc(r0.method)}</b>, gaps up to {_fmt(r0.max_gap_s, 2)} s filled, reasons "
+        f"{_esc(', '.join(r0.reasons))}, bone-length constraint {'on' if r0.constrain else 'off'}, "
+        f"smoothing {_esc(r0.smooth or 'none')}")
+    now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    head = (f"<h1>skelfix repair report</h1><p><b>{_esc(source)}</b>"
+            + (f" → <b>{_esc(output)}</b>" if output else "")
+            + f"</p><p>{settings}.</p><p class=note>skelfix {_esc(__version__)}, {now}. Observed "
+            "samples that were not flagged are unchanged in the output.</p>")
+    if Figure is None:
+        head += ("<p class=note>The figures need matplotlib, which is not installed: "
+                 "<code>pip install 'skelfix[plot]'</code>.</p>")
+    body = "\n".join(_body_section(a, b, c, Figure) for a, b, c in zip(raws, outs, reps, strict=True))
+    return (f"<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>skelfix report: "
+            f"{_esc(source)}</title><style>{_CSS}</style></head><body>{head}\n{body}</body></html>\n")
