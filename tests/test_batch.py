@@ -55,6 +55,16 @@ def test_batch_cli_exit_status_and_json(inputs, tmp_path, capsys):
     assert "no files match" in capsys.readouterr().err
 
 
+def test_batch_html_reports(inputs, tmp_path):
+    pytest.importorskip("matplotlib")
+    rc = main(["batch", str(inputs / "a.csv.gz"), "--out", str(tmp_path / "o"), "--workers", "1",
+               "--html-reports"])
+    assert rc == 0
+    page = (tmp_path / "o" / "a_report.html").read_text(encoding="utf-8")
+    rep = json.loads((tmp_path / "o" / "a_report.json").read_text())["bodies"][0]
+    assert f"filled</td><td class=n>{rep['totals']['filled']}<" in page and "data:image/png" in page
+
+
 @pytest.mark.slow
 def test_batch_on_a_local_dask_cluster(inputs, tmp_path):
     pytest.importorskip("dask.distributed")

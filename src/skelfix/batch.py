@@ -77,8 +77,12 @@ def output_path(inp: Path, out_dir: Path, suffix: str, *, root: Path | None = No
     return out_dir / rel / f"{_stem(inp)}_repaired{suffix}"
 
 
-def repair_file(inp: str, out: str, report: str | None, options: dict[str, Any]) -> BatchResult:
-    """Read, repair and write one file (runs in a worker process; never raises for bad data)."""
+def repair_file(inp: str, out: str, report: str | None, options: dict[str, Any],
+                html: str | None = None) -> BatchResult:
+    """Read, repair and write one file (runs in a worker process; never raises for bad data).
+
+    ``report`` / ``html``: where to write the JSON report and the HTML report page (None: not).
+    """
     from . import io as sio
     from .pipeline import repair
 
@@ -88,12 +92,19 @@ def repair_file(inp: str, out: str, report: str | None, options: dict[str, Any])
             raise ParameterError(f"{out}: output would overwrite the input; choose another --out folder")
         data = sio.read(inp)
         motions = data if isinstance(data, list) else [data]
-        repaired, reports = [], []
+        repaired, reps = [], []
         for m in motions:
             r, rep = repair(m, **options)
             repaired.append(r)
-            reports.append(rep.to_dict())
+            reps.append(rep)
+        reports = [rep.to_dict() for rep in reps]
         sio.write(repaired if len(repaired) > 1 else repaired[0], out)
+        if html:
+            from .io._atomic import write_text
+            from .report_page import report_html
+
+            write_text(html, report_html(motions, repaired, reps, source=Path(inp).name,
+                                         output=Path(out).name))
         if report:
             from .io._atomic import atomic_write
 
@@ -116,6 +127,7 @@ def run_batch(
     workers: int | None = None,
     scheduler: str | None = None,
     reports: bool = True,
+    html_reports: bool = False,
     root: Path | None = None,
     on_done: Callable[[BatchResult], None] | None = None,
     **options: Any,
@@ -128,7 +140,8 @@ def run_batch(
         Files to repair.
     out_dir
         Destination folder (created). Each output is ``<stem>_repaired<suffix>`` with a
-        ``<stem>_report.json`` beside it when ``reports``.
+        ``<stem>_report.json`` beside it when ``reports`` and a ``<stem>_report.html`` page
+        (:func:`skelfix.report_page.report_html`) when ``html_reports``.
     suffix
         Output format by suffix (``.json``, ``.csv``, ``.c3d``, ``.trc``, ``.bvh``, ...).
     workers
@@ -154,7 +167,8 @@ def run_batch(
         o = output_path(p, out, suffix, root=root)
         o.parent.mkdir(parents=True, exist_ok=True)
         r = str(o.with_name(o.name.replace(f"_repaired{suffix}", "_report.json"))) if reports else None
-        jobs.append((str(p), str(o), r, dict(options)))
+        h = str(o.with_name(o.name.replace(f"_repaired{suffix}", "_report.html"))) if html_reports else None
+        jobs.append((str(p), str(o), r, dict(options), h))
     results: dict[int, BatchResult] = {}
 
     def done(i: int, res: BatchResult) -> None:

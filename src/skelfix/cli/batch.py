@@ -28,7 +28,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", default=None,
                    help="Dask scheduler address, or 'dask-local' for a local Dask cluster")
-    p.add_argument("--no-reports", action="store_true", help="do not write per-file reports")
+    p.add_argument("--no-reports", action="store_true", help="do not write per-file JSON reports")
+    p.add_argument("--html-reports", action="store_true",
+                   help="also write a <stem>_report.html page per file (tables and figures)")
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")
 
 
@@ -63,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         results = run_batch(files, args.out, suffix=args.suffix, workers=args.workers,
                             scheduler=args.scheduler, reports=not args.no_reports,
+                            html_reports=args.html_reports,
                             on_done=on_done, **opts)
     finally:
         if progress is not None:
