@@ -150,3 +150,25 @@ def test_peer_med_within_5_percent_on_a_real_recording(ours, peer):
     by = {(r["method"], r["gap_frames"]): r["med_mm"] for r in res}
     for g in (6, 15):
         assert by[(peer, g)] == pytest.approx(by[(ours, g)], rel=0.05)
+
+
+def test_kalman_update_equals_the_textbook_update():
+    from skelfix.filling.kalman import _update
+
+    rng = np.random.default_rng(3)
+    for k, n_obs in ((1, 3), (4, 12), (12, 96), (6, 3)):
+        d2 = 2 * k
+        L = rng.normal(size=(d2, d2))
+        P = L @ L.T + 0.1 * np.eye(d2)
+        m = rng.normal(size=d2)
+        Wo = rng.normal(size=(n_obs, k))
+        xo = rng.normal(size=n_obs)
+        r = 0.05
+        H = np.zeros((n_obs, d2))
+        H[:, :k] = Wo
+        S = H @ P @ H.T + r * np.eye(n_obs)
+        K = np.linalg.solve(S, H @ P).T
+        m_ref, P_ref = m + K @ (xo - H @ m), P - K @ H @ P
+        m_new, P_new = _update(m, P, Wo, xo, r)
+        np.testing.assert_allclose(m_new, m_ref, rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(P_new, P_ref, rtol=1e-9, atol=1e-10)

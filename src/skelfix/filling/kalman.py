@@ -30,6 +30,25 @@ from ._base import FillMethod, gaps
 __all__ = ["Kalman"]
 
 
+def _update(m: NDArray[np.float64], P: NDArray[np.float64], Wo: NDArray[np.float64],
+            xo: NDArray[np.float64], r: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The Kalman measurement update for ``x_o = Wo @ m[:k] + noise(r I)``, in k dimensions.
+
+    The textbook form, ``K = P H^T (H P H^T + r I)^-1`` with ``H = [Wo, 0]``, solves a system as
+    large as the number of observed coordinates (up to 96 per frame). Since
+    ``Wo^T (Wo Pkk Wo^T + r I)^-1 = (r I + G Pkk)^-1 Wo^T`` with ``G = Wo^T Wo`` (multiply out
+    ``(r I + G Pkk) Wo^T = Wo^T (r I + Wo Pkk Wo^T)``), the same update needs only a k x k solve
+    (k = the number of components, at most 12): the same result, several times faster.
+    """
+    k = Wo.shape[1]
+    Pk = P[:, :k]
+    G = Wo.T @ Wo
+    A = r * np.eye(k) + G @ P[:k, :k]
+    y = xo - Wo @ m[:k]
+    sol = np.linalg.solve(A, np.column_stack([Wo.T @ y, G @ P[:k, :]]))
+    return m + Pk @ sol[:, 0], P - Pk @ sol[:, 1:]
+
+
 @register
 @dataclass(frozen=True, kw_only=True)
 class Kalman(FillMethod):
@@ -122,8 +141,6 @@ class Kalman(FillMethod):
         Q[:k, :k] = np.diag(q * dt**4 / 4)
         Q[:k, k:] = Q[k:, :k] = np.diag(q * dt**3 / 2)
         Q[k:, k:] = np.diag(q * dt**2)
-        H_full = np.zeros((W.shape[0], d2))
-        H_full[:, :k] = W
         m = np.zeros(d2)
         P = np.diag(np.concatenate([var[:k], var[:k] / dt**2]))
         obs = np.isfinite(x)
@@ -134,12 +151,7 @@ class Kalman(FillMethod):
             mp[t], Pp[t] = m, P
             o = obs[t]
             if o.any():
-                H = H_full[o]
-                y = x[t, o] - mu[o] - H @ m
-                S = H @ P @ H.T + r * np.eye(H.shape[0])
-                K = np.linalg.solve(S, H @ P).T
-                m = m + K @ y
-                P = P - K @ H @ P
+                m, P = _update(m, P, W[o], x[t, o] - mu[o], r)
             ms[t], Ps[t] = m, P
         for t in range(n - 2, -1, -1):
             C = np.linalg.solve(Pp[t + 1].T, (Ps[t] @ F.T).T).T
