@@ -447,6 +447,9 @@ def bone_fill(
     short_world_weight: float = 0.0,
     short_tangent_frames: int = 1,
     short_select: bool = False,
+    short_settings: tuple[ShortSetting, ...] | None = None,
+    short_blend: bool = False,
+    short_blend_power: float = 2.0,
     extra_frames: tuple[Frame, ...] = (),
 ) -> NDArray[np.float64]:
     """Fill every fillable gap bone by bone, root outward, with ``estimator`` in the local frame.
@@ -480,6 +483,11 @@ def bone_fill(
         Gaps of at most this many frames skip ``estimator`` and are filled together, vectorised
         over all gaps of the joint, by :func:`hermite_short_gaps` (cubic Hermite interpolation of
         the local direction with finite-difference angular velocities at both edges). 0 = off.
+    short_select, short_settings, short_blend, short_blend_power
+        Score ``short_settings`` (default :data:`SHORT_SETTINGS`) per joint on pseudo-gaps
+        (:func:`short_setting_errors`) and use the best, or with ``short_blend`` blend them by
+        weights ``(best error / error) ** short_blend_power``; otherwise ``short_world_weight`` and
+        ``short_tangent_frames`` with the Hermite world curve.
     with_spline
         Also hand the estimator :attr:`BoneGap.spline`, the local directions from the rebuilt
         parent towards the joint's own per-coordinate cubic-spline fill.
@@ -492,6 +500,8 @@ def bone_fill(
     """
     est = positions
     n = est.shape[0]
+    if short_settings is None:
+        short_settings = SHORT_SETTINGS
     if lengths is None:
         # with length="edges" a length value is never used, only whether the bone was ever
         # measured (finite median <=> some frame has both ends), so skip the 18 000-frame median
@@ -508,14 +518,22 @@ def bone_fill(
         if short_max > 0 and p >= 0:  # a root keeps the per-gap cubic spline
             short = [(a, b) for a, b in spans if b - a <= short_max]
             if short:
-                tf, ww = short_tangent_frames, short_world_weight
+                tf, ww, wc = short_tangent_frames, short_world_weight, "hermite"
+                errs: dict[ShortSetting, float] = {}
                 if short_select:
                     glen = int(np.median([b - a for a, b in short]))
-                    tf, ww = select_short_settings(est, time, torso, skeleton, j, glen, frame=frame,
-                                                   length=length, lengths=lengths)
-                hermite_short_gaps(est, time, torso, skeleton, j, short, frame=frame,
-                                   length=length, lengths=lengths, world_weight=ww,
-                                   tangent_frames=tf)
+                    errs = short_setting_errors(est, time, torso, skeleton, j, glen, frame=frame,
+                                                length=length, lengths=lengths,
+                                                settings=short_settings)
+                    tf, ww, wc = (min(errs, key=errs.__getitem__) if errs
+                                  else (1, 0.5, "hermite"))
+                if not (short_blend and len(errs) > 1
+                        and _blend_short(est, time, torso, skeleton, j, short, errs, frame=frame,
+                                         length=length, lengths=lengths,
+                                         power=short_blend_power)):
+                    hermite_short_gaps(est, time, torso, skeleton, j, short, frame=frame,
+                                       length=length, lengths=lengths, world_weight=ww,
+                                       tangent_frames=tf, world_curve=wc)
                 spans = [(a, b) for a, b in spans if b - a > short_max]
         for s, e in spans:
             m = e - s
@@ -692,11 +710,23 @@ def _hermite(v0: NDArray[np.float64], v1: NDArray[np.float64], w0: NDArray[np.fl
             + h01[..., None] * v1[:, None] + h11[..., None] * m1[:, None])
 
 
+def _pchip_slope(h_l: NDArray[np.float64], m_l: NDArray[np.float64], h_r: NDArray[np.float64],
+                 m_r: NDArray[np.float64]) -> NDArray[np.float64]:
+    """PCHIP's slope at an interior knot (scipy's weighted harmonic mean; 0 at a local extremum)
+    from the secants ``m_l`` / ``m_r`` ``(g, 3)`` of the intervals ``h_l`` / ``h_r`` ``(g,)``."""
+    w1 = (2 * h_r + h_l)[:, None]
+    w2 = (h_r + 2 * h_l)[:, None]
+    flat = (np.sign(m_l) != np.sign(m_r)) | (m_l == 0) | (m_r == 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = (w1 + w2) / (w1 / m_l + w2 / m_r)
+    return np.where(flat, 0.0, d)
+
+
 def hermite_short_gaps(est: NDArray[np.float64], time: NDArray[np.float64],
                        torso: NDArray[np.float64], skeleton: Skeleton, j: int,
                        spans: list[tuple[int, int]], *, frame: Frame, length: Length,
                        lengths: NDArray[np.float64], world_weight: float = 0.0,
-                       tangent_frames: int = 1, write: bool = True
+                       tangent_frames: int = 1, world_curve: str = "hermite", write: bool = True
                        ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """Fill short gaps of joint ``j`` at once (in place), vectorised over the gaps.
 
@@ -707,11 +737,16 @@ def hermite_short_gaps(est: NDArray[np.float64], time: NDArray[np.float64],
     ``world_weight`` in [0, 1] mixes that world-coordinate curve into the bone-based one (by
     position; the bone-length constraint afterwards restores lengths). ``tangent_frames`` is how
     far back (forward) the edge slopes reach: 1 = the next frame, 2 = two frames (less noise).
+    ``world_curve`` is that world-coordinate curve: ``"hermite"`` (edge slopes from the neighbours
+    ``tangent_frames`` away), ``"pchip"`` (the joint's own PCHIP curve across the gap: the slope at
+    each edge is PCHIP's harmonic mean of the secant beside the gap and the one across it, zero at
+    a local extremum, so noise at the edge frames does not swing the curve) or ``"linear"``.
     Returns the frames written and their values; ``write=False`` only returns them.
     """
 
     for rows, vals in _hermite_short(est, time, torso, skeleton, j, spans, frame=frame,
-                                     length=length, lengths=lengths, world_weights=(world_weight,),
+                                     length=length, lengths=lengths,
+                                     mixes=((world_weight, world_curve),),
                                      tangent_frames=tangent_frames):
         if write:
             est[rows, j] = vals
@@ -722,16 +757,16 @@ def hermite_short_gaps(est: NDArray[np.float64], time: NDArray[np.float64],
 def _hermite_short(est: NDArray[np.float64], time: NDArray[np.float64],
                    torso: NDArray[np.float64], skeleton: Skeleton, j: int,
                    spans: list[tuple[int, int]], *, frame: Frame, length: Length,
-                   lengths: NDArray[np.float64], world_weights: tuple[float, ...],
+                   lengths: NDArray[np.float64], mixes: tuple[tuple[float, str], ...],
                    tangent_frames: int = 1
                    ) -> list[tuple[NDArray[np.int64], NDArray[np.float64]]]:
-    """:func:`hermite_short_gaps` (``write=False``) for several ``world_weights`` at once.
+    """:func:`hermite_short_gaps` (``write=False``) for several ``(world_weight, world_curve)`` mixes.
 
     Everything but the final mix is shared, so :func:`select_short_settings` pays for it once per
     ``tangent_frames``; each result is exactly what a separate call would return.
     """
-    rows_out: list[list[NDArray[np.int64]]] = [[] for _ in world_weights]
-    vals_out: list[list[NDArray[np.float64]]] = [[] for _ in world_weights]
+    rows_out: list[list[NDArray[np.int64]]] = [[] for _ in mixes]
+    vals_out: list[list[NDArray[np.float64]]] = [[] for _ in mixes]
     n = est.shape[0]
     S = np.array([a for a, _ in spans])
     E = np.array([b for _, b in spans])
@@ -776,8 +811,28 @@ def _hermite_short(est: NDArray[np.float64], time: NDArray[np.float64],
     okw1 = has1 & np.isfinite(y1).all(axis=1)
     y0 = np.where(okw0[:, None], y0, x0)
     y1 = np.where(okw1[:, None], y1, x1)
-    wcurve = _hermite(x0, x1, y0, y1, okw0, okw1, np.where(okw0, dt0, 1.0), np.where(okw1, dt1, 1.0),
-                      T, u)
+    wcurves: dict[str, NDArray[np.float64]] = {}
+    if any(c == "linear" for _, c in mixes):
+        wcurves["linear"] = x0[:, None] + (u[..., None] * (x1 - x0)[:, None])
+    if any(c == "pchip" for _, c in mixes):
+        # the joint's own PCHIP curve across the gap (what per-coordinate PCHIP through the
+        # observed frames gives there): slopes from the secants beside the gap and across it,
+        # from the next frame on each side whatever the bone's tangent reach
+        q0, q1 = np.maximum(a0 - 1, 0), np.minimum(a1 + 1, n - 1)
+        z0, z1 = est[q0, j], est[q1, j]
+        h0 = np.where(q0 < a0, time[a0] - time[q0], 1.0)
+        h1 = np.where(q1 > a1, time[q1] - time[a1], 1.0)
+        ok0p = (q0 < a0) & np.isfinite(z0).all(axis=1)
+        ok1p = (q1 > a1) & np.isfinite(z1).all(axis=1)
+        mg = (x1 - x0) / T[:, None]
+        s0 = np.where(ok0p[:, None], _pchip_slope(h0, (x0 - z0) / h0[:, None], T, mg), mg)
+        s1 = np.where(ok1p[:, None], _pchip_slope(T, mg, h1, (z1 - x1) / h1[:, None]), mg)
+        h00, h10, h01, h11 = _hermite_basis(u)
+        wcurves["pchip"] = (h00[..., None] * x0[:, None] + h10[..., None] * (s0 * T[:, None])[:, None]
+                  + h01[..., None] * x1[:, None] + h11[..., None] * (s1 * T[:, None])[:, None])
+    if any(c == "hermite" for _, c in mixes):
+        wcurves["hermite"] = _hermite(x0, x1, y0, y1, okw0, okw1, np.where(okw0, dt0, 1.0),
+                          np.where(okw1, dt1, 1.0), T, u)
     sel = np.flatnonzero(~world_only)
     if sel.size:
         def local(ix: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -801,20 +856,20 @@ def _hermite_short(est: NDArray[np.float64], time: NDArray[np.float64],
         ixs = idx[sel]
         world0 = np.einsum("...kc,...c->...k", frames_at(ixs), dirs) * blen[..., None] + est[ixs, p]
         base_ok = good[:, None] & valid[sel]
-        for w_i, world_weight in enumerate(world_weights):
+        for w_i, (world_weight, wc) in enumerate(mixes):
             world = world0
             if world_weight > 0:
-                world = (1.0 - world_weight) * world0 + world_weight * wcurve[sel]
+                world = (1.0 - world_weight) * world0 + world_weight * wcurves[wc][sel]
             ok = base_ok & np.isfinite(world).all(axis=2)
             rows_out[w_i].append(ixs[ok])
             vals_out[w_i].append(world[ok])
         world_only[sel[~good]] = True
     sel = np.flatnonzero(world_only)
     if sel.size:
-        curve = wcurve[sel]
         ixs = idx[sel]
-        ok = valid[sel] & np.isfinite(curve).all(axis=2)
-        for w_i in range(len(world_weights)):
+        for w_i, (_, wc) in enumerate(mixes):
+            curve = wcurves[wc][sel]
+            ok = valid[sel] & np.isfinite(curve).all(axis=2)
             rows_out[w_i].append(ixs[ok])
             vals_out[w_i].append(curve[ok])
     out = []
@@ -824,33 +879,89 @@ def _hermite_short(est: NDArray[np.float64], time: NDArray[np.float64],
     return out
 
 
-#: (tangent_frames, world_weight) settings :func:`select_short_settings` chooses from
-SHORT_SETTINGS: tuple[tuple[int, float], ...] = (
-    (1, 0.0), (1, 0.5), (1, 1.0), (2, 0.0), (2, 0.5), (2, 1.0))
+#: a short-gap setting: (tangent_frames, world_weight, world_curve); see :func:`hermite_short_gaps`
+ShortSetting = tuple[int, float, str]
+
+#: settings :func:`select_short_settings` chooses from by default
+SHORT_SETTINGS: tuple[ShortSetting, ...] = (
+    (1, 0.0, "hermite"), (1, 0.5, "hermite"), (1, 1.0, "hermite"),
+    (2, 0.0, "hermite"), (2, 0.5, "hermite"), (2, 1.0, "hermite"))
+#: settings whose world-coordinate part is the joint's own PCHIP or linear curve (damped edge
+#: slopes: better than the finite-difference slopes on noisy Kinect data)
+SMOOTH_SETTINGS: tuple[ShortSetting, ...] = (
+    (1, 0.5, "pchip"), (2, 0.5, "pchip"), (1, 1.0, "pchip"), (1, 1.0, "linear"))
 
 
 def select_short_settings(est: NDArray[np.float64], time: NDArray[np.float64],
                           torso: NDArray[np.float64], skeleton: Skeleton, j: int, gap_len: int, *,
                           frame: Frame, length: Length, lengths: NDArray[np.float64],
-                          max_tests: int = 40) -> tuple[int, float]:
+                          max_tests: int = 40,
+                          settings: tuple[ShortSetting, ...] = SHORT_SETTINGS) -> ShortSetting:
     """The short-gap setting that best rebuilds joint ``j`` on pseudo-gaps cut into its own data.
 
     Pseudo-gaps of ``gap_len`` frames are placed, evenly spread, where the joint and its parent are
-    known from 3 frames before to 3 frames after; each setting of :data:`SHORT_SETTINGS` fills them
-    (vectorised) and the one with the smallest mean error wins. Falls back to ``(1, 0.5)``.
+    known from 3 frames before to 3 frames after; each of ``settings`` fills them
+    (vectorised) and the one with the smallest mean error wins. Falls back to ``(1, 0.5, "hermite")``.
     """
+    errs = short_setting_errors(est, time, torso, skeleton, j, gap_len, frame=frame, length=length,
+                                lengths=lengths, max_tests=max_tests, settings=settings)
+    if not errs:
+        return (1, 0.5, "hermite")
+    best = min(errs, key=errs.__getitem__)  # the first of equal errors, in ``settings`` order
+    return best
+
+
+def _blend_short(est: NDArray[np.float64], time: NDArray[np.float64], torso: NDArray[np.float64],
+                 skeleton: Skeleton, j: int, spans: list[tuple[int, int]],
+                 errs: dict[ShortSetting, float], *, frame: Frame, length: Length,
+                 lengths: NDArray[np.float64], power: float = 16.0, min_weight: float = 1e-3
+                 ) -> bool:
+    """Fill ``spans`` of joint ``j`` with the settings of ``errs`` blended (in place).
+
+    Weights ``(best error / error) ** power``, so near-equal settings share the fill and clearly
+    worse ones fade out; settings weighing less than ``min_weight`` are left out (with power 16,
+    those more than 54% worse than the best). Returns False (nothing written) when the settings do
+    not fill the same frames.
+    """
+    e0 = min(errs.values())
+    w = {st: (e0 / max(e, 1e-12)) ** power if e0 > 0 else float(e == 0) for st, e in errs.items()}
+    w = {st: v for st, v in w.items() if v >= min_weight}  # the best setting stays (weight 1)
+    if not w:
+        return False
+    got: dict[ShortSetting, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+    for tf in dict.fromkeys(t for t, _, _ in w):
+        mixes = tuple((ww, c) for t, ww, c in w if t == tf)
+        res = _hermite_short(est, time, torso, skeleton, j, spans, frame=frame, length=length,
+                             lengths=lengths, mixes=mixes, tangent_frames=tf)
+        got.update({(tf, *wc): rv for wc, rv in zip(mixes, res, strict=True)})
+    rows = next(iter(got.values()))[0]
+    if not all(np.array_equal(r, rows) for r, _ in got.values()):
+        return False
+    tot = sum(w.values())
+    est[rows, j] = sum(v / tot * got[st][1] for st, v in w.items())
+    return True
+
+
+def short_setting_errors(est: NDArray[np.float64], time: NDArray[np.float64],
+                         torso: NDArray[np.float64], skeleton: Skeleton, j: int, gap_len: int, *,
+                         frame: Frame, length: Length, lengths: NDArray[np.float64],
+                         max_tests: int = 40, settings: tuple[ShortSetting, ...] = SHORT_SETTINGS
+                         ) -> dict[ShortSetting, float]:
+    """Mean position error of each of ``settings`` on the pseudo-gaps of
+    :func:`select_short_settings` (in ``settings`` order; empty when there is no room for any)."""
     p = skeleton.parents[j]
     ok = np.isfinite(est[:, j, 0])
     if p >= 0:
         ok &= np.isfinite(est[:, p, 0])
     n = ok.size
     need = gap_len + 6
+    fallback: dict[ShortSetting, float] = {}
     if n < need + 2:
-        return (1, 0.5)
+        return fallback
     c = np.concatenate(([0], np.cumsum(ok)))
     starts = np.flatnonzero(c[need:] - c[:-need] == need)  # window [q, q+need) all known
     if starts.size == 0:
-        return (1, 0.5)
+        return fallback
     pick = starts[np.linspace(0, starts.size - 1, min(max_tests, starts.size)).astype(int)]
     # non-overlapping
     keep: list[int] = []
@@ -862,23 +973,23 @@ def select_short_settings(est: NDArray[np.float64], time: NDArray[np.float64],
     truth = est[rows, j].copy()
     saved = est[rows, j].copy()
     est[rows, j] = np.nan
-    best, best_err = (1, 0.5), np.inf
+    out: dict[ShortSetting, float] = {}
     try:
-        results: dict[tuple[int, float], tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
-        for tf in dict.fromkeys(t for t, _ in SHORT_SETTINGS):
-            wws = tuple(w for t, w in SHORT_SETTINGS if t == tf)
+        results: dict[ShortSetting, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+        for tf in dict.fromkeys(t for t, _, _ in settings):
+            mixes = tuple((w, c) for t, w, c in settings if t == tf)
             got = _hermite_short(est, time, torso, skeleton, j, spans, frame=frame, length=length,
-                                 lengths=lengths, world_weights=wws, tangent_frames=tf)
-            results.update({(tf, w): rv for w, rv in zip(wws, got, strict=True)})
-        for tf, ww in SHORT_SETTINGS:
-            r, v = results[(tf, ww)]
+                                 lengths=lengths, mixes=mixes, tangent_frames=tf)
+            results.update({(tf, *wc): rv for wc, rv in zip(mixes, got, strict=True)})
+        for st in settings:
+            r, v = results[st]
             if r.size != rows.size:
                 continue
             order = np.argsort(r, kind="stable")
             err = float(np.mean(np.linalg.norm(v[order] - truth[np.argsort(rows, kind="stable")],
                                                axis=1)))
-            if err < best_err - 1e-12:
-                best, best_err = (tf, ww), err
+            if np.isfinite(err):
+                out[st] = err
     finally:
         est[rows, j] = saved
-    return best
+    return out

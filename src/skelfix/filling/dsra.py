@@ -37,6 +37,8 @@ from ..skeleton import Skeleton
 from . import register
 from ._base import FillMethod
 from ._kinematics import (
+    SHORT_SETTINGS,
+    SMOOTH_SETTINGS,
     BoneGap,
     Frame,
     Length,
@@ -206,6 +208,7 @@ def validated_dirs(bg: BoneGap, candidates: dict[str, Candidate], *, mode: str, 
 
 
 _ESTIMATES = ("fused", "paper", "static", "dynamic", "hermite", "spline", "pchip")
+_WORLD_CURVES = ("hermite", "pchip", "linear")
 _CANDIDATES = ("static", "hermite", "spline", "pchip", "paper", "dynamic")
 
 
@@ -226,8 +229,9 @@ class DSRA(FillMethod):
     estimates (``candidates``), cuts pseudo-gaps of the same length into the observed data just
     before and after the gap, scores every candidate there, and blends them with weights 1/error^2.
     Short gaps (``short_max_frames``) take a vectorised path: a cubic Hermite curve of the bone
-    direction with edge angular velocities, mixed with the per-coordinate Hermite curve, the mix
-    chosen per joint on pseudo-gaps cut into that joint's own data (``short_select``).
+    direction with edge angular velocities, mixed with a per-coordinate curve (Hermite, PCHIP or
+    linear), the settings scored per joint on pseudo-gaps cut into that joint's own data
+    (``short_select``) and blended by that error (``short_blend``).
 
     Parameters
     ----------
@@ -259,6 +263,16 @@ class DSRA(FillMethod):
     short_select, short_world_weight, short_tangent_frames
         Choose the short-gap setting per joint by pseudo-gaps (default), or use the fixed mix of the
         per-coordinate curve (0 = bone only, 1 = coordinates only) and edge-slope reach.
+    short_settings
+        The settings ``(tangent_frames, world_weight, world_curve)`` the pseudo-gaps choose among;
+        ``world_curve`` is the per-coordinate part: ``"hermite"`` (finite-difference edge slopes),
+        ``"pchip"`` (the joint's own PCHIP curve: damped slopes, better on noisy Kinect data) or
+        ``"linear"``. None = the six Hermite settings plus ``(1, 0.5, "pchip")``,
+        ``(2, 0.5, "pchip")``, ``(1, 1.0, "pchip")`` and ``(1, 1.0, "linear")``.
+    short_blend, short_blend_power
+        Blend the settings by weights ``(best error / error) ** short_blend_power`` (default:
+        near-ties share the fill, clearly worse settings fade out) instead of taking the single
+        best (``short_blend=False``).
     estimate
         Which estimate :meth:`fill_array` returns: ``"fused"`` (the method) or one component alone
         (for studies and plots).
@@ -289,6 +303,9 @@ class DSRA(FillMethod):
     short_select: bool = True
     short_world_weight: float = 0.5
     short_tangent_frames: int = 1
+    short_settings: tuple[tuple[int, float, str], ...] | None = None
+    short_blend: bool = True
+    short_blend_power: float = 16.0
     estimate: str = "fused"
 
     def validate(self) -> None:
@@ -327,6 +344,20 @@ class DSRA(FillMethod):
                     "a float in [0, 1]")
         check_param("dsra", "short_tangent_frames", self.short_tangent_frames,
                     self.short_tangent_frames in (1, 2), "1 or 2")
+        ss = self.short_settings
+        check_param("dsra", "short_settings", ss,
+                    ss is None or (isinstance(ss, tuple) and len(ss) > 0 and all(
+                        isinstance(x, (tuple, list)) and len(x) == 3 and x[0] in (1, 2)
+                        and isinstance(x[1], (int, float)) and not isinstance(x[1], bool)
+                        and 0 <= x[1] <= 1 and x[2] in _WORLD_CURVES for x in ss)),
+                    "None or a non-empty tuple of (tangent_frames 1 or 2, world_weight in [0, 1], "
+                    f"world_curve in {_WORLD_CURVES})")
+        check_param("dsra", "short_blend", self.short_blend, isinstance(self.short_blend, bool),
+                    "a bool")
+        bp = self.short_blend_power
+        check_param("dsra", "short_blend_power", bp,
+                    isinstance(bp, (int, float)) and not isinstance(bp, bool) and bp > 0
+                    and np.isfinite(bp), "a float > 0")
         check_param("dsra", "estimate", self.estimate, self.estimate in _ESTIMATES,
                     f"one of {_ESTIMATES}")
 
@@ -336,6 +367,11 @@ class DSRA(FillMethod):
         if self.choose == "paper" or self.estimate != "fused":
             return max(8, m)
         return 2 * m + 12
+
+    def _short_settings(self) -> tuple[tuple[int, float, str], ...]:
+        if self.short_settings is None:
+            return SHORT_SETTINGS + SMOOTH_SETTINGS
+        return tuple((int(t), float(w), str(c)) for t, w, c in self.short_settings)
 
     def _paper(self, bg: BoneGap) -> NDArray[np.float64]:
         return fused_dirs(bg, static_dirs(bg), dynamic_dirs(bg, n_fit=self.n_fit),
@@ -370,7 +406,9 @@ class DSRA(FillMethod):
                          short_max=self.short_max_frames if fused else 0,
                          short_world_weight=float(self.short_world_weight),
                          short_tangent_frames=self.short_tangent_frames,
-                         short_select=self.short_select,
+                         short_select=self.short_select, short_blend=self.short_blend,
+                         short_blend_power=float(self.short_blend_power),
+                         short_settings=self._short_settings(),
                          extra_frames=tuple(self.extra_frames) if fused else ())
 
     def fill_array(self, positions: NDArray[np.float64], time: NDArray[np.float64], /, *,
