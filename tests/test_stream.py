@@ -114,7 +114,7 @@ def test_observed_frames_pass_through_untouched():
 
 
 # -- extrapolation and blending -----------------------------------------------------------------
-@pytest.mark.parametrize("model", ["bone", "mixed"])
+@pytest.mark.parametrize("model", ["bone", "mixed", "pose"])
 @pytest.mark.parametrize("k", [0, 3])
 def test_long_gap_is_extrapolated_then_blended_without_jump(k, model):
     truth = synthetic(120, seed=3)
@@ -151,7 +151,7 @@ def test_return_from_extrapolation(k, blend, n_blended):
         assert (np.diff(off) < 0).all()            # the offset shrinks frame by frame
 
 
-@pytest.mark.parametrize("model", ["bone", "mixed"])
+@pytest.mark.parametrize("model", ["bone", "mixed", "pose"])
 def test_extrapolated_joint_moves_with_the_body(model):
     """A whole body walking at 1 m/s: a lost wrist must come along, not stay behind."""
     m = synthetic(120, seed=6)
@@ -161,6 +161,73 @@ def test_extrapolated_joint_moves_with_the_body(model):
     out = run_causal(m, lookahead=0, method="linear", max_gap_s=2.0, model=model)
     lag = out.positions[69, 7, 0] - out.positions[69, 6, 0]       # wrist relative to elbow, in x
     assert abs(lag) < 0.35                                        # a held wrist would be 1 m behind
+
+
+def rigid_body(n: int = 150, seed: int = 2) -> Motion:
+    """One fixed pose turning about the vertical (±0.8 rad at 0.4 Hz) while it walks on at 0.5 m/s."""
+    m = synthetic(n, seed=seed)
+    t = m.time
+    pose = m.positions[0] - m.positions[0, 0]
+    ang = 0.8 * np.sin(2 * np.pi * 0.4 * t)
+    c, s = np.cos(ang), np.sin(ang)
+    rot = np.zeros((n, 3, 3))
+    rot[:, 0, 0], rot[:, 0, 2], rot[:, 1, 1], rot[:, 2, 0], rot[:, 2, 2] = c, s, 1.0, -s, c
+    trans = np.stack([0.5 * t, 0.1 * np.sin(3 * t), 2.0 + 0.2 * np.sin(t)], axis=1)
+    return m.replace(positions=np.einsum("nab,jb->nja", rot, pose) + trans[:, None])
+
+
+ARM = [6, 7, 8, 9, 10]     # ELBOW_LEFT and everything below it (the bench's "chain")
+
+
+def test_pose_model_carries_a_lost_chain_with_a_rigidly_moving_body():
+    truth = rigid_body()
+    m = cut(truth, [(j, 80, 110) for j in ARM])          # 1 s, the whole arm below the shoulder
+
+    def err(**kw):
+        out = run_causal(m, lookahead=0, method="linear", max_gap_s=2.0, **kw)
+        assert out.filled[80:110][:, ARM].all()
+        return np.linalg.norm(out.positions[80:110, ARM] - truth.positions[80:110, ARM], axis=2)
+
+    # the pose model alone (hand-over at once): rigid motion is linear in the observed joints'
+    # offsets, so it is reproduced up to the ridge penalty's bias
+    alone = err(model="pose", handover_s=1e-3)
+    assert alone.max() < 0.005
+    # with the default hand-over from the joint's own velocity, and against the older models
+    pose, mixed, bone = err(model="pose"), err(model="mixed"), err(model="bone")
+    assert pose.mean() < 0.5 * min(mixed.mean(), bone.mean())
+    assert pose[-10:].max() < 0.2 * mixed[-10:].max()
+
+
+def test_pose_model_falls_back_to_mixed_with_too_few_frames_to_learn_from():
+    truth = synthetic(80, seed=7)
+    m = cut(truth, [(7, 12, 40)])         # the gap starts 12 frames into the session (< 20)
+    a = run_causal(m, lookahead=3, method="linear", max_gap_s=2.0, model="pose")
+    b = run_causal(m, lookahead=3, method="linear", max_gap_s=2.0, model="mixed")
+    np.testing.assert_array_equal(a.positions, b.positions)
+    m2 = cut(truth, [(7, 45, 70)])         # 45 frames in: the pose model is used
+    a2 = run_causal(m2, lookahead=3, method="linear", max_gap_s=2.0, model="pose")
+    b2 = run_causal(m2, lookahead=3, method="linear", max_gap_s=2.0, model="mixed")
+    assert not np.allclose(a2.positions[45:70, 7], b2.positions[45:70, 7])
+
+
+def test_pose_model_state_is_bounded_over_many_chain_gaps():
+    truth = rigid_body(120)
+    m = cut(truth, [(j, 60, 90) for j in ARM])
+    comp = Compensator(SK, lookahead=3, method="linear", history=40)
+    comp.push(m.positions[0], t=0.0)
+    s = comp._bodies[0]
+
+    def nbytes() -> int:
+        return sum(v.nbytes for v in vars(s).values() if isinstance(v, np.ndarray))
+
+    size = nbytes()
+    used = 0
+    for f in range(1, 1200):                # ten sessions' worth of arm gaps in one body
+        comp.push(m.positions[f % 120], t=f / 30)
+        used += int(s.px_on.any())
+        assert comp._bodies[0] is s
+    assert used > 100                       # the pose model ran
+    assert nbytes() == size
 
 
 def test_first_extrapolated_frames_follow_the_motion():

@@ -13,12 +13,14 @@ How it works, per body:
   that window exactly as :func:`skelfix.fill` would (same ``fillable`` mask, same ``fill_array``
   call) and frame ``e``'s row is taken: the online output then equals the offline repair of the
   same window;
-* a missing joint whose gap is not closed inside the look-ahead is **extrapolated** with a
-  dynamic model fitted over the last emitted frames: by default (``model="mixed"``) the joint's
-  own velocity at first, handing over to the bone's angular velocity about its repaired parent at
-  the bone length learned so far (the paper's dynamic estimate). Velocities fade with time
-  constant ``damping_s`` so a long gap does not spin the limb away;
-* when such a gap closes inside the look-ahead, the output ramps linearly from the extrapolation to
+* a missing joint whose gap is not closed inside the look-ahead is **extrapolated**: by default
+  (``model="pose"``) its own velocity at first, handing over to a linear pose model learned from
+  the buffered frames when the gap starts, which predicts it from the joints still observed (a
+  lost limb moves on with the body that is still seen); where that model cannot be learned,
+  ``model="mixed"``: its own velocity handing over to the bone's angular velocity about its
+  repaired parent at the bone length learned so far (the paper's dynamic estimate). Velocities
+  fade with time constant ``damping_s`` so a long gap does not spin the limb away;
+* when such a gap closes inside the look-ahead, the output eases from the extrapolation to
   the window fill over the frames left before the joint returns; when it closes with no frame left
   to ramp over (``lookahead=0``, or a gap longer than the window), the offset is blended out over the
   first ``blend_frames`` observed frames after the return (those samples are marked filled).
@@ -43,6 +45,8 @@ from ..skeleton import Skeleton
 
 __all__ = ["Compensator", "StreamFrame"]
 
+_MODELS = ("pose", "mixed", "bone", "position")
+
 # the most emitted frames each body keeps for the dynamic model's fit
 _OUT_KEEP = 9
 # rows of the bone-length ring (the online calibration), and how often it is refreshed
@@ -52,9 +56,14 @@ _BL_REFRESH = 16
 # registered fill methods that fill each joint from that joint's own samples only (per-coordinate
 # interpolation): for these the window fill is asked only for the joints missing in the emitted frame
 _PER_JOINT_METHODS = frozenset({"linear", "pchip", "spline"})
-# the ramp from an extrapolation into the window fill eases in with weight w**2 (w linear in frames
-# left to the joint's return): measured on real Azure gaps, it is more accurate than a linear ramp
-_RAMP_POW = 2
+# the ramp from an extrapolation into the window fill eases in with weight w**3 (w linear in frames
+# left to the joint's return): measured on the bench's Azure and mocap gaps at K = 3, more accurate
+# than w**2 (which was more accurate than a linear ramp) for model "mixed" and "pose"
+_RAMP_POW = 3
+# pose model (model="pose"): fewest buffered frames to learn from, and the ridge penalty relative to
+# the mean squared feature norm
+_POSE_MIN_ROWS = 20
+_POSE_RIDGE = 0.1
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,6 +211,15 @@ class _Body:
         self.ex_pbase = np.full((j, 3), np.nan)     # parent bone's unit direction at the start
         self.ex_qbase = np.full((j, 3), np.nan)     # position model (model="mixed")
         self.ex_qvel = np.zeros((j, 3))
+        # pose model (model="pose"): per lost joint, the joints it is predicted from, the one its
+        # coordinates are taken relative to, the ridge weights and means, and the offset at the start
+        self.px_on = np.zeros(j, dtype=bool)
+        self.px_feat = np.zeros((j, j), dtype=bool)
+        self.px_anchor = np.zeros(j, dtype=np.int64)
+        self.px_w = np.zeros((j, 3 * j, 3))
+        self.px_xm = np.zeros((j, 3 * j))
+        self.px_ym = np.zeros((j, 3))
+        self.px_off = np.zeros((j, 3))
         self.ramp_first = np.full(j, -1, dtype=np.int64)   # first frame of the ramp into a fill
         self.blend_left = np.zeros(j, dtype=np.int64)       # post-return blend frames left
         self.blend_total = np.zeros(j, dtype=np.int64)
@@ -267,13 +285,19 @@ class Compensator:
     acceleration
         Fit the angular acceleration too (needs at least 5 frames); False: velocity only.
     model
-        The dynamic model of a lost joint: ``"bone"`` (its bone turns on about the repaired parent
-        at the learned length), ``"position"`` (its own position moves on with its velocity) or
-        ``"mixed"`` (default): the position model at first, handing over to the bone model with
-        time constant ``handover_s`` (the joint's own velocity is the better guess for the first
-        frames; the bone, which moves with the body, for the later ones).
+        The model of a lost joint: ``"bone"`` (its bone turns on about the repaired parent at the
+        learned length), ``"position"`` (its own position moves on with its velocity),
+        ``"mixed"``: the position model at first, handing over to the bone model with time
+        constant ``handover_s`` (the joint's own velocity is the better guess for the first
+        frames; the bone, which moves with the body, for the later ones), or ``"pose"``
+        (default): the position model at first, handing over to a pose model learned from the
+        buffered frames when the gap starts, which predicts the lost joint from the joints still
+        observed (ridge regression of its offset from its nearest observed ancestor on the
+        other joints' offsets; docs/streaming.md). Where the pose model cannot be learned
+        (fewer than 20 buffered frames with the joint and the others observed) or a joint it
+        reads is lost too, ``"pose"`` falls back to ``"mixed"``.
     handover_s
-        Time constant (s) of the hand-over of ``model="mixed"`` (default 0.15).
+        Time constant (s) of the hand-over of ``model="mixed"`` and ``"pose"`` (default 0.15).
     relative
         Extrapolate a bone's motion relative to its parent bone (the parent bone's turn since the
         gap began, taken from the parent's repaired positions, is applied on top); False: in the
@@ -322,7 +346,7 @@ class Compensator:
         damping_s: float | None = 0.1,
         fit_frames: int = 8,
         acceleration: bool = False,
-        model: str = "mixed",
+        model: str = "pose",
         handover_s: float = 0.15,
         relative: bool = False,
         blend_frames: int = 3,
@@ -352,8 +376,8 @@ class Compensator:
         check_param(fn, "fit_frames", fit_frames, isinstance(fit_frames, (int, np.integer))
                     and not isinstance(fit_frames, bool) and 2 <= fit_frames <= _OUT_KEEP,
                     f"an int in 2..{_OUT_KEEP}")
-        check_param(fn, "model", model, model in ("bone", "position", "mixed"),
-                    "'bone', 'position' or 'mixed'")
+        check_param(fn, "model", model, model in _MODELS,
+                    "'bone', 'position' or 'mixed', or 'pose' (the default)")
         check_param(fn, "handover_s", handover_s,
                     isinstance(handover_s, (int, float)) and handover_s > 0, "a float > 0")
         check_param(fn, "leave_after_s", leave_after_s,
@@ -371,6 +395,8 @@ class Compensator:
         self.acceleration = bool(acceleration)
         self.relative = bool(relative)
         self.model = model
+        self._pose = model == "pose"
+        self._mixed = model in ("mixed", "pose")
         self.handover_s = float(handover_s)
         self.leave_after_s = float(leave_after_s)
         nj = skeleton.n_joints
@@ -610,7 +636,7 @@ class Compensator:
                 filled[j] = True
                 continue
             if not s.ex_active[j]:
-                if not self._start_extrapolation(s, j, t):
+                if not self._start_extrapolation(s, j, t, obs_e, e, last):
                     continue
             ex = self._extrapolate(s, j, t, pos)
             if ex is None:
@@ -631,7 +657,8 @@ class Compensator:
         self._push_out(s, pos, t)
         return StreamFrame(body, e, t, pos, filled, extrap, conf)
 
-    def _start_extrapolation(self, s: _Body, j: int, t: float) -> bool:
+    def _start_extrapolation(self, s: _Body, j: int, t: float, obs_e: NDArray[np.bool_], e: int,
+                             last: int) -> bool:
         """Capture the dynamic model of joint ``j`` from the last emitted frames; False if impossible.
 
         The bone's direction relative to its parent over the last ``fit_frames`` emitted frames is
@@ -650,7 +677,7 @@ class Compensator:
         s.ex_t0[j] = times[-1]
         s.ex_vel[j] = 0.0
         s.ex_acc[j] = 0.0
-        if self.model == "mixed":
+        if self._mixed:
             s.ex_qbase[j] = hist[-1]
             rows = np.flatnonzero(okj[:-1])
             s.ex_qvel[j] = 0.0
@@ -695,9 +722,70 @@ class Compensator:
             rows = np.flatnonzero(okj[:-1])
             if rows.size:
                 self._fit(s, j, times[rows] - times[-1], hist[rows] - hist[-1])
+        s.px_on[j] = False
+        if self._pose:
+            self._start_pose(s, j, obs_e, e, last, hist[-1], ring[-1])
         s.ex_active[j] = True
         s.ramp_first[j] = -1
         return True
+
+    def _start_pose(self, s: _Body, j: int, obs_e: NDArray[np.bool_], e: int, last: int,
+                    x_last: NDArray[np.float64], r_last: int) -> None:
+        """Learn the pose model of joint ``j`` from the buffered frames (``model="pose"``).
+
+        Features are the joints observed in frame ``e`` (and known in the last emitted frame);
+        the frames of the buffered window where ``j`` and all of them were observed are the
+        training set. Coordinates are taken relative to ``j``'s nearest ancestor among the
+        features (the whole limb moves with it); ``j``'s offset is regressed on the features'
+        offsets by ridge regression (dual form: the window has fewer frames than coordinates).
+        The model's miss at the last emitted frame is kept as a constant offset, so the estimate
+        starts where the joint was.
+        """
+        idx, _ = self._window(s, e, last)
+        ow = s.obs[idx]
+        prev = s.out_pos[r_last]
+        feat = obs_e & np.isfinite(prev[:, 0])
+        feat[j] = False
+        rows = np.flatnonzero(ow[:, j] & ow[:, feat].all(axis=1))
+        if rows.size < _POSE_MIN_ROWS or feat.sum() < 3:
+            return
+        a = int(self._parents[j])
+        while a >= 0 and not feat[a]:
+            a = int(self._parents[a])
+        if a < 0:
+            a = int(np.flatnonzero(feat)[0])
+        pw = s.pos[idx[rows]]
+        x = (pw[:, feat] - pw[:, a:a + 1]).reshape(rows.size, -1)
+        y = pw[:, j] - pw[:, a]
+        xm, ym = x.mean(axis=0), y.mean(axis=0)
+        xc = x - xm
+        k = xc @ xc.T
+        lam = _POSE_RIDGE * float(np.trace(k)) / rows.size + 1e-12
+        k[np.diag_indices_from(k)] += lam
+        w = xc.T @ np.linalg.solve(k, y - ym)
+        m3 = w.shape[0]
+        s.px_feat[j] = feat
+        s.px_anchor[j] = a
+        s.px_w[j, :m3] = w
+        s.px_xm[j, :m3] = xm
+        s.px_ym[j] = ym
+        s.px_off[j] = 0.0
+        s.px_on[j] = True
+        p0 = self._pose_at(s, j, prev)
+        if p0 is None:
+            s.px_on[j] = False
+        else:
+            s.px_off[j] = x_last - p0
+
+    def _pose_at(self, s: _Body, j: int, pos: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """The pose model's estimate of joint ``j`` in the frame ``pos``; None if a feature is missing."""
+        f = pos[s.px_feat[j]]
+        if not np.isfinite(f).all():
+            return None
+        c = pos[s.px_anchor[j]]
+        x = (f - c).ravel()
+        m3 = x.size
+        return c + s.px_ym[j] + (x - s.px_xm[j, :m3]) @ s.px_w[j, :m3] + s.px_off[j]
 
     def _fit(self, s: _Body, j: int, tau: NDArray[np.float64], y: NDArray[np.float64]) -> None:
         """Least-squares ``y ≈ v·τ + ½a·τ²`` (a only with enough frames and ``acceleration``)."""
@@ -719,6 +807,12 @@ class Compensator:
             d = self.damping_s
             g = d * (1.0 - math.exp(-tau / d))       # integral of exp(-s/d)
             h = d * (tau - g)                        # double integral of exp(-s/d)
+        if s.px_on[j]:
+            pe = self._pose_at(s, j, pos)
+            if pe is not None:
+                # the joint's own velocity first, handing over to the pose model
+                wb = 1.0 - math.exp(-tau / self.handover_s)
+                return wb * pe + (1.0 - wb) * (s.ex_qbase[j] + s.ex_qvel[j] * g)
         mode = s.ex_mode[j]
         if mode == 1:
             p = int(self._parents[j])
@@ -736,7 +830,7 @@ class Compensator:
                 if math.isfinite(pn) and pn > 1e-9:
                     u = _rotate(u, _rotvecs_from(pb, (pd / pn)[None, :])[0])
             b = pos[p] + s.ex_len[j] * u
-            if self.model == "mixed":
+            if self._mixed:
                 q = s.ex_qbase[j] + s.ex_qvel[j] * g
                 wb = 1.0 - math.exp(-tau / self.handover_s)
                 return wb * b + (1.0 - wb) * q
