@@ -64,6 +64,11 @@ _RAMP_POW = 3
 # the mean squared feature norm
 _POSE_MIN_ROWS = 20
 _POSE_RIDGE = 0.1
+# the pose model's estimate (the joint's offset from its anchor) is kept within the range it took
+# in the training frames, widened by this share of the range on each side: a body part that moved
+# little while the model was learned (a leg while the hands worked) is not swung by a pose of the
+# other joints the model never saw
+_POSE_CLAMP = 0.1
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,6 +225,8 @@ class _Body:
         self.px_xm = np.zeros((j, 3 * j))
         self.px_ym = np.zeros((j, 3))
         self.px_off = np.zeros((j, 3))
+        self.px_lo = np.zeros((j, 3))              # range of the offset in the training frames
+        self.px_hi = np.zeros((j, 3))
         self.ramp_first = np.full(j, -1, dtype=np.int64)   # first frame of the ramp into a fill
         self.blend_left = np.zeros(j, dtype=np.int64)       # post-return blend frames left
         self.blend_total = np.zeros(j, dtype=np.int64)
@@ -738,8 +745,9 @@ class Compensator:
         training set. Coordinates are taken relative to ``j``'s nearest ancestor among the
         features (the whole limb moves with it); ``j``'s offset is regressed on the features'
         offsets by ridge regression (dual form: the window has fewer frames than coordinates).
-        The model's miss at the last emitted frame is kept as a constant offset, so the estimate
-        starts where the joint was.
+        The estimated offset is kept within the range it took in the training frames (widened by
+        ``_POSE_CLAMP`` of it on each side), and the model's miss at the last emitted frame is
+        kept as a constant offset, so the estimate starts where the joint was.
         """
         idx, _ = self._window(s, e, last)
         ow = s.obs[idx]
@@ -769,6 +777,8 @@ class Compensator:
         s.px_w[j, :m3] = w
         s.px_xm[j, :m3] = xm
         s.px_ym[j] = ym
+        lo, hi = y.min(axis=0), y.max(axis=0)
+        s.px_lo[j], s.px_hi[j] = lo - _POSE_CLAMP * (hi - lo), hi + _POSE_CLAMP * (hi - lo)
         s.px_off[j] = 0.0
         s.px_on[j] = True
         p0 = self._pose_at(s, j, prev)
@@ -785,7 +795,8 @@ class Compensator:
         c = pos[s.px_anchor[j]]
         x = (f - c).ravel()
         m3 = x.size
-        return c + s.px_ym[j] + (x - s.px_xm[j, :m3]) @ s.px_w[j, :m3] + s.px_off[j]
+        y = np.clip(s.px_ym[j] + (x - s.px_xm[j, :m3]) @ s.px_w[j, :m3], s.px_lo[j], s.px_hi[j])
+        return c + y + s.px_off[j]
 
     def _fit(self, s: _Body, j: int, tau: NDArray[np.float64], y: NDArray[np.float64]) -> None:
         """Least-squares ``y ≈ v·τ + ½a·τ²`` (a only with enough frames and ``acceleration``)."""
