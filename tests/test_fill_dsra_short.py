@@ -151,6 +151,7 @@ def test_default_is_the_blend_over_all_settings_and_old_path_is_reachable():
         ({"short_settings": ((1, 0.5, "akima"),)}, "'short_settings' parameter of dsra"),
         ({"short_blend": 1}, "'short_blend' parameter of dsra"),
         ({"short_blend_power": 0.0}, "'short_blend_power' parameter of dsra"),
+        ({"blend_power": -1.0}, "'blend_power' parameter of dsra"),
     ],
 )
 def test_bad_short_parameters_are_rejected(kwargs, match):
@@ -186,3 +187,35 @@ def test_dsra_beats_pchip_on_real_azure_short_limb_chain_gaps():
     assert np.mean(errs["dsra"]) < np.mean(errs["pchip"])
 
 
+
+
+def test_long_gap_blend_power_runs_from_blend_to_best():
+    """validated_dirs: a huge ``power`` gives the single best candidate; power 2 and 4 blend."""
+    from skelfix.filling._kinematics import bone_fill
+    from skelfix.filling.dsra import validated_dirs
+
+    pos = _wobbly_arm(n=200)
+    t = np.arange(pos.shape[0]) / FPS
+    fillable = np.zeros(pos.shape[:2], bool)
+    fillable[90:110, 2] = True
+    cut = pos.copy()
+    cut[fillable] = np.nan
+    seen = {}
+    m = DSRA()
+    cands = {k: m._table()[k] for k in m.candidates}
+
+    def est(bg):
+        for key, mode, pw in (("p2", "blend", 2.0), ("p4", "blend", 4.0), ("huge", "blend", 500.0),
+                              ("best", "best", 2.0)):
+            seen[key] = validated_dirs(bg, cands, mode=mode, fallback="static", power=pw)
+        return seen["p4"][0]
+
+    bone_fill(cut.copy(), t, fillable=fillable, skeleton=ARM, estimator=est, context=52,
+              frame="world", length="edges", extra_frames=("torso",))
+    errs = seen["p2"][1]
+    assert len(errs) == 2 * len(cands) and all(np.isfinite(v) for v in errs.values())
+    np.testing.assert_allclose(seen["huge"][0], seen["best"][0], atol=1e-9)
+    # the blends are not the best candidate alone, and the sharper one is closer to it
+    d2 = np.abs(seen["p2"][0] - seen["best"][0]).max()
+    d4 = np.abs(seen["p4"][0] - seen["best"][0]).max()
+    assert d2 > 1e-6 and d4 < d2

@@ -166,13 +166,14 @@ def _candidate_dirs(bg: BoneGap, frame: str | None, f: Candidate) -> NDArray[np.
     return _unit(bg.to_primary(other, _unit(np.asarray(f(other), dtype=np.float64))))
 
 
-def validated_dirs(bg: BoneGap, candidates: dict[str, Candidate], *, mode: str, fallback: str
-                   ) -> tuple[NDArray[np.float64], dict[str, float]]:
+def validated_dirs(bg: BoneGap, candidates: dict[str, Candidate], *, mode: str, fallback: str,
+                   power: float = 2.0) -> tuple[NDArray[np.float64], dict[str, float]]:
     """Each candidate's estimate, weighted by its error on pseudo-gaps cut next to the real gap.
 
     Candidates run in the gap's own local frame and in every alternative frame of ``bg.alt``
     (named ``"<candidate>@<frame>"``). ``mode="best"`` takes the candidate with the smallest error,
-    ``"blend"`` weights every candidate by the inverse square of its error. Returns the directions
+    ``"blend"`` weights every candidate by ``(best error / error) ** power`` (``power=2``: the inverse
+    square of its error). Returns the directions
     and the error per candidate (the mean chord between unit directions on the pseudo-gaps, i.e. the
     position error per metre of bone; rotation-invariant, so comparable across frames).
     """
@@ -201,7 +202,11 @@ def validated_dirs(bg: BoneGap, candidates: dict[str, Candidate], *, mode: str, 
         return est[(fallback, None)], named
     if mode == "best":
         return est[min(ok, key=ok.__getitem__)], named
-    w = {kf: 1.0 / (v * v + 1e-12) for kf, v in ok.items()}
+    if power == 2.0:  # the original weights, bit for bit
+        w = {kf: 1.0 / (v * v + 1e-12) for kf, v in ok.items()}
+    else:
+        e0 = max(min(ok.values()), 1e-12)
+        w = {kf: (e0 / max(v, 1e-12)) ** power for kf, v in ok.items()}
     tot = sum(w.values())
     out = sum(w[kf] / tot * est[kf] for kf in ok)
     return np.asarray(out), named
@@ -227,7 +232,8 @@ class DSRA(FillMethod):
     further, because the paper's fusion alone does not beat spline interpolation on short gaps or
     limb chains (``docs/paper_method.md`` has the numbers): for every gap it computes several bone
     estimates (``candidates``), cuts pseudo-gaps of the same length into the observed data just
-    before and after the gap, scores every candidate there, and blends them with weights 1/error^2.
+    before and after the gap, scores every candidate there, and blends them with weights
+    ``(best error / error) ** 4``.
     Short gaps (``short_max_frames``) take a vectorised path: a cubic Hermite curve of the bone
     direction with edge angular velocities, mixed with a per-coordinate curve (Hermite, PCHIP or
     linear), the settings scored per joint on pseudo-gaps cut into that joint's own data
@@ -269,6 +275,9 @@ class DSRA(FillMethod):
         ``"pchip"`` (the joint's own PCHIP curve: damped slopes, better on noisy Kinect data) or
         ``"linear"``. None = the six Hermite settings plus ``(1, 0.5, "pchip")``,
         ``(2, 0.5, "pchip")``, ``(1, 1.0, "pchip")`` and ``(1, 1.0, "linear")``.
+    blend_power
+        ``choose="blend"`` weights the long-gap candidates by ``(best error / error) ** blend_power``
+        (4 by default; 2 = inverse squared error, the earlier default).
     short_blend, short_blend_power
         Blend the settings by weights ``(best error / error) ** short_blend_power`` (default:
         near-ties share the fill, clearly worse settings fade out) instead of taking the single
@@ -306,6 +315,7 @@ class DSRA(FillMethod):
     short_settings: tuple[tuple[int, float, str], ...] | None = None
     short_blend: bool = True
     short_blend_power: float = 16.0
+    blend_power: float = 4.0
     estimate: str = "fused"
 
     def validate(self) -> None:
@@ -358,6 +368,9 @@ class DSRA(FillMethod):
         check_param("dsra", "short_blend_power", bp,
                     isinstance(bp, (int, float)) and not isinstance(bp, bool) and bp > 0
                     and np.isfinite(bp), "a float > 0")
+        check_param("dsra", "blend_power", self.blend_power,
+                    isinstance(self.blend_power, (int, float)) and not isinstance(self.blend_power, bool)
+                    and self.blend_power > 0 and np.isfinite(self.blend_power), "a float > 0")
         check_param("dsra", "estimate", self.estimate, self.estimate in _ESTIMATES,
                     f"one of {_ESTIMATES}")
 
@@ -394,7 +407,7 @@ class DSRA(FillMethod):
         fb = "static" if m >= 15 else "hermite"
         if fb not in cands:
             fb = next(iter(cands))
-        d, _ = validated_dirs(bg, cands, mode=self.choose, fallback=fb)
+        d, _ = validated_dirs(bg, cands, mode=self.choose, fallback=fb, power=self.blend_power)
         return d
 
     def _run(self, positions: NDArray[np.float64], time: NDArray[np.float64],
