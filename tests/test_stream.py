@@ -210,6 +210,26 @@ def test_pose_model_falls_back_to_mixed_with_too_few_frames_to_learn_from():
     assert not np.allclose(a2.positions[45:70, 7], b2.positions[45:70, 7])
 
 
+def test_pose_model_does_not_swing_a_limb_that_was_still_while_it_learned():
+    """A still body with jitter; the arms start to wave (poses never seen) as a leg is lost."""
+    n = 150
+    m = synthetic(n, seed=3)
+    rng = np.random.default_rng(3)
+    pos = np.repeat(m.positions[:1], n, axis=0)
+    amp = np.where(np.arange(n) < 80, 0.02, 0.6)
+    for k, j in enumerate(range(4, 18)):                  # both arms
+        pos[:, j, 1] += amp * np.sin(2 * np.pi * (0.7 + 0.1 * k) * m.time + k)
+        pos[:, j, 0] += amp * np.cos(2 * np.pi * (0.5 + 0.07 * k) * m.time)
+    truth = m.replace(positions=pos + rng.normal(scale=0.002, size=pos.shape))
+    leg = [19, 20, 21]                                    # KNEE_LEFT and below
+    out = run_causal(cut(truth, [(j, 85, 115) for j in leg]), lookahead=3, method="linear",
+                     max_gap_s=2.0)
+    err = np.linalg.norm(out.positions[85:115, leg] - truth.positions[85:115, leg], axis=2)
+    # the regression's weights on the arms come from the jitter only; without the range clamp
+    # the waving arms swing the leg by 35 mm here
+    assert err.max() < 0.025
+
+
 def test_pose_model_state_is_bounded_over_many_chain_gaps():
     truth = rigid_body(120)
     m = cut(truth, [(j, 60, 90) for j in ARM])
