@@ -758,15 +758,17 @@ def _hermite_short(est: NDArray[np.float64], time: NDArray[np.float64],
                    torso: NDArray[np.float64], skeleton: Skeleton, j: int,
                    spans: list[tuple[int, int]], *, frame: Frame, length: Length,
                    lengths: NDArray[np.float64], mixes: tuple[tuple[float, str], ...],
-                   tangent_frames: int = 1
+                   tangent_frames: int = 1, weights: tuple[float, ...] | None = None
                    ) -> list[tuple[NDArray[np.int64], NDArray[np.float64]]]:
     """:func:`hermite_short_gaps` (``write=False``) for several ``(world_weight, world_curve)`` mixes.
 
     Everything but the final mix is shared, so :func:`select_short_settings` pays for it once per
-    ``tangent_frames``; each result is exactly what a separate call would return.
+    ``tangent_frames``; each result is exactly what a separate call would return. With
+    ``weights`` (one per mix) a single result is returned: the weighted sum of the mixes.
     """
-    rows_out: list[list[NDArray[np.int64]]] = [[] for _ in mixes]
-    vals_out: list[list[NDArray[np.float64]]] = [[] for _ in mixes]
+    nout = 1 if weights is not None else len(mixes)
+    rows_out: list[list[NDArray[np.int64]]] = [[] for _ in range(nout)]
+    vals_out: list[list[NDArray[np.float64]]] = [[] for _ in range(nout)]
     n = est.shape[0]
     S = np.array([a for a, _ in spans])
     E = np.array([b for _, b in spans])
@@ -856,7 +858,16 @@ def _hermite_short(est: NDArray[np.float64], time: NDArray[np.float64],
         ixs = idx[sel]
         world0 = np.einsum("...kc,...c->...k", frames_at(ixs), dirs) * blen[..., None] + est[ixs, p]
         base_ok = good[:, None] & valid[sel]
-        for w_i, (world_weight, wc) in enumerate(mixes):
+        if weights is not None:  # one weighted sum of the mixes (linear in world0 and the curves)
+            world = sum(a * (1.0 - ww) for a, (ww, _) in zip(weights, mixes, strict=True)) * world0
+            for c in dict.fromkeys(c for _, c in mixes):
+                cw = sum(a * ww for a, (ww, cc) in zip(weights, mixes, strict=True) if cc == c)
+                if cw > 0:
+                    world = world + cw * wcurves[c][sel]
+            ok = base_ok & np.isfinite(world).all(axis=2)
+            rows_out[0].append(ixs[ok])
+            vals_out[0].append(world[ok])
+        for w_i, (world_weight, wc) in enumerate(() if weights is not None else mixes):
             world = world0
             if world_weight > 0:
                 world = (1.0 - world_weight) * world0 + world_weight * wcurves[wc][sel]
@@ -867,7 +878,15 @@ def _hermite_short(est: NDArray[np.float64], time: NDArray[np.float64],
     sel = np.flatnonzero(world_only)
     if sel.size:
         ixs = idx[sel]
-        for w_i, (_, wc) in enumerate(mixes):
+        if weights is not None:
+            curve = np.zeros((sel.size, idx.shape[1], 3))
+            for c in dict.fromkeys(c for _, c in mixes):
+                curve = curve + sum(a for a, (_, cc) in zip(weights, mixes, strict=True)
+                                    if cc == c) * wcurves[c][sel]
+            ok = valid[sel] & np.isfinite(curve).all(axis=2)
+            rows_out[0].append(ixs[ok])
+            vals_out[0].append(curve[ok])
+        for w_i, (_, wc) in enumerate(() if weights is not None else mixes):
             curve = wcurves[wc][sel]
             ok = valid[sel] & np.isfinite(curve).all(axis=2)
             rows_out[w_i].append(ixs[ok])
@@ -928,17 +947,22 @@ def _blend_short(est: NDArray[np.float64], time: NDArray[np.float64], torso: NDA
     w = {st: v for st, v in w.items() if v >= min_weight}  # the best setting stays (weight 1)
     if not w:
         return False
-    got: dict[ShortSetting, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
-    for tf in dict.fromkeys(t for t, _, _ in w):
-        mixes = tuple((ww, c) for t, ww, c in w if t == tf)
-        res = _hermite_short(est, time, torso, skeleton, j, spans, frame=frame, length=length,
-                             lengths=lengths, mixes=mixes, tangent_frames=tf)
-        got.update({(tf, *wc): rv for wc, rv in zip(mixes, res, strict=True)})
-    rows = next(iter(got.values()))[0]
-    if not all(np.array_equal(r, rows) for r, _ in got.values()):
-        return False
     tot = sum(w.values())
-    est[rows, j] = sum(v / tot * got[st][1] for st, v in w.items())
+    rows: NDArray[np.int64] | None = None
+    vals: NDArray[np.float64] | None = None
+    for tf in dict.fromkeys(t for t, _, _ in w):
+        group = [st for st in w if st[0] == tf]
+        (r, v), = _hermite_short(est, time, torso, skeleton, j, spans, frame=frame, length=length,
+                                 lengths=lengths, mixes=tuple((st[1], st[2]) for st in group),
+                                 tangent_frames=tf, weights=tuple(w[st] / tot for st in group))
+        if rows is None or vals is None:
+            rows, vals = r, v
+        elif np.array_equal(r, rows):
+            vals = vals + v
+        else:
+            return False
+    assert rows is not None
+    est[rows, j] = vals
     return True
 
 
@@ -981,13 +1005,15 @@ def short_setting_errors(est: NDArray[np.float64], time: NDArray[np.float64],
             got = _hermite_short(est, time, torso, skeleton, j, spans, frame=frame, length=length,
                                  lengths=lengths, mixes=mixes, tangent_frames=tf)
             results.update({(tf, *wc): rv for wc, rv in zip(mixes, got, strict=True)})
+        truth_sorted = truth[np.argsort(rows, kind="stable")]
+        last: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None
         for st in settings:
             r, v = results[st]
             if r.size != rows.size:
                 continue
-            order = np.argsort(r, kind="stable")
-            err = float(np.mean(np.linalg.norm(v[order] - truth[np.argsort(rows, kind="stable")],
-                                               axis=1)))
+            if last is None or not np.array_equal(last[0], r):  # the same rows for most settings
+                last = (r, np.argsort(r, kind="stable"))
+            err = float(np.mean(np.linalg.norm(v[last[1]] - truth_sorted, axis=1)))
             if np.isfinite(err):
                 out[st] = err
     finally:
