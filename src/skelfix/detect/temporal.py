@@ -154,7 +154,8 @@ def swap_back(motion: Motion, flags: Flags, /) -> tuple[Motion, NDArray[np.bool_
         return motion, np.zeros((motion.n_frames, motion.n_joints), dtype=bool)
     f = np.asarray(flags["left_right_swap"], dtype=bool)
     pos = np.array(motion.positions, copy=True)
-    conf = None if motion.confidence is None else np.array(motion.confidence, copy=True)
+    conf0 = motion.confidence
+    conf = None if conf0 is None else np.array(conf0, copy=True)
     done = np.zeros(f.shape, dtype=bool)
     pairs = {}
     for a, b in motion.skeleton.symmetric_pairs:
@@ -162,8 +163,8 @@ def swap_back(motion: Motion, flags: Flags, /) -> tuple[Motion, NDArray[np.bool_
         if rows.size == 0:
             continue
         pos[rows, a], pos[rows, b] = motion.positions[rows, b], motion.positions[rows, a]
-        if conf is not None:
-            conf[rows, a], conf[rows, b] = motion.confidence[rows, b], motion.confidence[rows, a]
+        if conf is not None and conf0 is not None:
+            conf[rows, a], conf[rows, b] = conf0[rows, b], conf0[rows, a]
         done[rows, a] = done[rows, b] = True
         pairs[f"{motion.skeleton.joints[a]}/{motion.skeleton.joints[b]}"] = int(rows.size)
     if not done.any():
