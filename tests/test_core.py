@@ -82,6 +82,18 @@ def test_motion_is_immutable_and_copies_input():
         m.positions[0, 0, 0] = 1
 
 
+def test_motion_shares_only_arrays_nobody_can_change():
+    sk = skeletons.get("kinect_v1")
+    arr = np.zeros((4, 20, 3))
+    view = arr[:]
+    view.setflags(write=False)          # read-only, but a view of an array someone can change
+    m = Motion(positions=view, time=np.arange(4.0), skeleton=sk)
+    arr[0, 0, 0] = 5
+    assert m.positions[0, 0, 0] == 0
+    m2 = m.replace(op="x")              # the next stage's Motion shares the frozen arrays
+    assert m2.positions is m.positions and m2.filled is m.filled
+
+
 def test_partial_nan_becomes_missing_joint():
     arr = np.zeros((4, 20, 3))
     arr[1, 2, 0] = np.nan

@@ -49,6 +49,10 @@ OBSERVED_MIN = 0.75
 
 
 def _readonly(a: NDArray[Any]) -> NDArray[Any]:
+    # an array that owns its data and is already read-only (another Motion's: every stage of the
+    # pipeline passes the unchanged fields on) is shared, not copied
+    if isinstance(a, np.ndarray) and a.flags.owndata and not a.flags.writeable:
+        return a
     a = np.array(a, copy=True)
     a.setflags(write=False)
     return a
@@ -141,7 +145,8 @@ class Motion:
                 f"{self.skeleton.joints[jj]}); use NaN for a missing joint."
             )
         # a joint is missing as a whole: partial NaN triples become all-NaN
-        partial = np.isnan(pos).any(axis=2)
+        n0 = np.isnan(pos[..., 0])
+        partial = (n0 != np.isnan(pos[..., 1])) | (n0 != np.isnan(pos[..., 2]))
         if partial.any():
             pos = pos.copy()
             pos[partial] = np.nan
