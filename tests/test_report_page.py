@@ -110,3 +110,20 @@ def test_bad_report_paths_are_one_line_errors(tmp_path, capsys, name, pattern):
     err = capsys.readouterr().err
     assert rc == 1 and re.search(pattern, err) and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "r.txt").exists()
+
+
+def test_html_report_lists_what_the_geometric_detectors_found(monkeypatch):
+    m = skelfix.read(skelfix.io.example_path())
+    m = m[0] if isinstance(m, list) else m
+    sk = m.skeleton
+    pos = np.array(m.positions)
+    k = sk.index("KNEE_RIGHT")
+    pos[150, k] += [0.0, 0.5, 0.0]                      # a 50 cm one-frame spike: a jump
+    bad = m.replace(positions=pos)
+    out, rep = skelfix.repair(bad, reasons="missing,low_confidence,jump", expected_error=False)
+    monkeypatch.setattr(report_page, "_figure_module", lambda: None)
+    c = _Collect()
+    c.feed(report_page.report_html(bad, out, rep, source="x.csv"))
+    rows = [r for r in c.rows if len(r) == 5 and r[0] == "jump"]
+    assert ["jump", "KNEE_RIGHT", "150-150"] == rows[0][:3]
+    assert len(rows) == sum(1 for f in rep.flagged if f["reason"] == "jump")

@@ -223,6 +223,23 @@ def _body_section(raw: Motion, out: Motion, rep: Report, Figure: Any) -> str:
                          "samples; crosses: its own low-confidence guesses, which were replaced; "
                          "line: the repaired motion. Shaded: the filled span.</p>"
                          + _trajectories(Figure, raw, out, rep))
+    geo = [f for f in rep.flagged if f["reason"] not in ("missing", "low_confidence")]
+    if geo:
+        # what the geometric detectors found (the tracker's own missing/low-confidence samples are
+        # in the map and the per-joint table), by reason, longest first
+        gr = [[_esc(f["reason"].replace("_", " ")), _esc(f["joint"]), f"{f['start']}-{f['stop'] - 1}",
+               f"{f['start_s']:.2f}-{f['stop_s']:.2f}", f"{f['n_frames']}"]
+              for f in sorted(geo, key=lambda f: (f["reason"], -f["n_frames"], f["start"]))]
+        by: dict[str, list[list[str]]] = {}
+        for r in gr:
+            by.setdefault(r[0], []).append(r)
+        rows_: list[list[str]] = []
+        for lst in by.values():
+            rows_ += lst[:_MAX_ROWS]
+        more = len(gr) - len(rows_)
+        parts.append("<h3>What the detectors found</h3>" + _table(
+            ["reason", "joint", "frames", "seconds", "n"], rows_, right=2)
+            + (f"<p>… and {more} more spans (all in the JSON report).</p>" if more > 0 else ""))
     if rep.swapped_back:
         sr = [[_esc(s["joint"]), f"{s['start']}-{s['stop'] - 1}", f"{s['start_s']:.2f}-{s['stop_s']:.2f}",
                f"{s['n_frames']}"] for s in rep.swapped_back[:_MAX_ROWS]]
