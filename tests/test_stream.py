@@ -426,3 +426,56 @@ def test_online_equals_offline_window_on_a_real_recording(method):
         assert offline.filled[e - lo][todo].all()
         n_checked += int(todo.sum())
     assert n_checked > 20
+
+
+# -- online jump test (max_speed_mps) ---------------------------------------------------------
+
+def _replay(m, glitch, **kw):
+    c = Compensator(m.skeleton, **kw)
+    out = []
+    for f in range(m.n_frames):
+        out += c.push(glitch[f], m.confidence[f], t=float(m.time[f]))
+    out += c.flush()
+    return np.array([o.positions for o in out]), c.stats
+
+
+@pytest.mark.parametrize("length", [1, 2, 3])
+def test_glitches_within_the_lookahead_are_rejected_and_filled(length):
+    m = skelfix.read(skelfix.io.example_path())
+    m = m[0] if isinstance(m, list) else m
+    k = m.skeleton.index("KNEE_RIGHT")
+    clean = np.asarray(m.positions)
+    glitch = clean.copy()
+    glitch[100:100 + length, k] += [0.6, 0.0, 0.0]       # the tracker throws the knee 60 cm away
+    plain, st0 = _replay(m, glitch, lookahead=3)
+    fixed, st1 = _replay(m, glitch, lookahead=3, max_speed_mps=10.0)
+    err_plain = np.linalg.norm(plain[100:100 + length, k] - clean[100:100 + length, k], axis=1)
+    err_fixed = np.linalg.norm(fixed[100:100 + length, k] - clean[100:100 + length, k], axis=1)
+    assert st0["rejected"] == 0 and np.allclose(err_plain, 0.6)
+    assert st1["rejected"] == length
+    assert err_fixed.max() < 0.02                         # filled from the real samples around it
+    # every other observed sample goes out as it came (estimates of other lost joints may use
+    # the knee, so those can differ)
+    seen = np.asarray(m.confidence) >= 0.75
+    seen[:, k] = False
+    np.testing.assert_array_equal(fixed[seen], plain[seen])
+    np.testing.assert_array_equal(fixed[seen], clean[seen])
+
+
+def test_jump_test_keeps_longer_glitches_and_clean_data():
+    m = skelfix.read(skelfix.io.example_path())
+    m = m[0] if isinstance(m, list) else m
+    k = m.skeleton.index("KNEE_RIGHT")
+    clean = np.asarray(m.positions)
+    a, _ = _replay(m, clean, lookahead=3)
+    b, st = _replay(m, clean, lookahead=3, max_speed_mps=10.0)
+    assert st["rejected"] == 0
+    np.testing.assert_array_equal(a, b)                   # nothing rejected on the real clip
+    long = clean.copy()
+    long[100:104, k] += [0.6, 0.0, 0.0]                   # 4 frames: longer than the look-ahead
+    _, st = _replay(m, long, lookahead=3, max_speed_mps=10.0)
+    assert st["rejected"] == 0                            # cannot be told from a real move: kept
+    with pytest.raises(skelfix.ParameterError, match="max_speed_mps"):
+        Compensator(m.skeleton, lookahead=0, max_speed_mps=10.0)
+    with pytest.raises(skelfix.ParameterError, match="max_speed_mps"):
+        Compensator(m.skeleton, lookahead=3, max_speed_mps=-1.0)

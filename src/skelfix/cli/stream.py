@@ -58,6 +58,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--history", type=int, default=60, help="frames of the past the fill sees (default 60)")
     p.add_argument("--min-confidence", type=float, default=0.75,
                    help="samples below this confidence are repaired too (default 0.75)")
+    p.add_argument("--max-speed", type=float, default=None, metavar="M_PER_S",
+                   help="also repair tracker glitches: a sample that jumps faster than this (e.g. 10) "
+                        "and jumps back within the look-ahead (default: off)")
     p.add_argument("-o", "--output", default=None, help="write the repaired stream (.jsonl, - or any "
                    "format skelfix writes)")
     p.add_argument("--as-fast-as-possible", action="store_true",
@@ -205,7 +208,8 @@ def run(args: argparse.Namespace) -> int:
             fps = ms[0].fps
             meta = {k: ms[0].meta[k] for k in ("device", "units", "fps") if k in ms[0].meta}
         comp = Compensator(skeleton, lookahead=args.lookahead, method=args.method, max_gap_s=max_gap,
-                           history=args.history, min_confidence=args.min_confidence)
+                           history=args.history, min_confidence=args.min_confidence,
+                           max_speed_mps=args.max_speed)
         sink = _open_out(stack, args.output, stdin_input, src)
         summary_to = sys.stderr if sink is sys.stdout else sys.stdout
         keep_in = not args.no_compare
@@ -276,6 +280,7 @@ def run(args: argparse.Namespace) -> int:
         "fill_calls": comp.stats["fill_calls"],
         "frames_fast_path": comp.stats["fast"],
         "frames_extrapolated": comp.stats["extrapolated"],
+        "samples_rejected": comp.stats["rejected"],
     }
     if keep_in:
         s["online_vs_offline"] = _compare(inputs, outputs, skeleton, args.method, max_gap,

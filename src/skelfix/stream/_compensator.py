@@ -227,6 +227,9 @@ class _Body:
         self.px_off = np.zeros((j, 3))
         self.px_lo = np.zeros((j, 3))              # range of the offset in the training frames
         self.px_hi = np.zeros((j, 3))
+        # online jump test (max_speed_mps): each joint's last accepted observed sample
+        self.acc_pos = np.full((j, 3), np.nan)
+        self.acc_t = np.full(j, np.nan)
         self.ramp_first = np.full(j, -1, dtype=np.int64)   # first frame of the ramp into a fill
         self.blend_left = np.zeros(j, dtype=np.int64)       # post-return blend frames left
         self.blend_total = np.zeros(j, dtype=np.int64)
@@ -319,6 +322,15 @@ class Compensator:
     bone_lengths
         Known bone lengths (``(n_joints,)`` metres, NaN where unknown) to start the online
         calibration with.
+    max_speed_mps
+        Online counterpart of :func:`skelfix.detect.jump` (None, the default: off). A sample
+        farther from the joint's last accepted sample than ``max_speed_mps`` times the time between
+        them is a tracker glitch when, inside the look-ahead, the joint jumps back (away from the
+        glitch, within reach of that sample): the glitch samples count as missing (filled or extrapolated like any gap;
+        ``stats["rejected"]`` counts them). Without a return in sight the sample is kept (a glitch
+        longer than the look-ahead cannot be told from a real move), so it needs ``lookahead >= 1``
+        and catches glitches of up to ``lookahead`` frames. 10 m/s is the offline detector's
+        limit, above what limbs do in sport.
     **params
         Parameters of the fill method.
 
@@ -359,6 +371,7 @@ class Compensator:
         blend_frames: int = 3,
         leave_after_s: float = 0.5,
         bone_lengths: ArrayLike | None = None,
+        max_speed_mps: float | None = None,
         **params: Any,
     ) -> None:
         from ..filling import get_method
@@ -389,6 +402,14 @@ class Compensator:
                     isinstance(handover_s, (int, float)) and handover_s > 0, "a float > 0")
         check_param(fn, "leave_after_s", leave_after_s,
                     isinstance(leave_after_s, (int, float)) and leave_after_s > 0, "a float > 0")
+        check_param(fn, "max_speed_mps", max_speed_mps, max_speed_mps is None
+                    or (isinstance(max_speed_mps, (int, float)) and not isinstance(max_speed_mps, bool)
+                        and max_speed_mps > 0), "a float > 0 or None")
+        if max_speed_mps is not None and lookahead < 1:
+            check_param(fn, "max_speed_mps", max_speed_mps, False,
+                        "None with lookahead=0 (the jump test needs a look-ahead to see the joint "
+                        "jump back)")
+        self.max_speed_mps = None if max_speed_mps is None else float(max_speed_mps)
         self.skeleton = skeleton
         self.lookahead = int(lookahead)
         self.history = int(history)
@@ -424,7 +445,8 @@ class Compensator:
         self._par = self._parents[self._child]
         self._order = np.array(skeleton.order, dtype=np.int64)
         #: counters: frames pushed, frames emitted, frames that needed the fill method
-        self.stats = {"pushed": 0, "emitted": 0, "fast": 0, "fill_calls": 0, "extrapolated": 0}
+        self.stats = {"pushed": 0, "emitted": 0, "fast": 0, "fill_calls": 0, "extrapolated": 0,
+                      "rejected": 0}
 
     # -- public API -------------------------------------------------------------------------
     @property
@@ -556,6 +578,8 @@ class Compensator:
         cap = s.cap
         i = e % cap
         t = float(s.time[i])
+        if self.max_speed_mps is not None:
+            self._reject_jumps(s, e, last)
         obs_e = s.obs[i]
         conf = None if s.conf is None else s.conf[i].copy()
         s.n_out = e + 1
@@ -568,6 +592,42 @@ class Compensator:
             z = np.zeros(nj, dtype=bool)
             return StreamFrame(body, e, t, pos, z, z.copy(), conf)
         return self._emit_slow(body, s, e, last, t, conf)
+
+    def _reject_jumps(self, s: _Body, e: int, last: int) -> None:
+        """Mark the glitch samples of frame ``e`` (and of its glitch run up to the joint's return
+        inside the look-ahead) missing; then frame ``e``'s accepted samples become the references."""
+        assert self.max_speed_mps is not None
+        vmax = self.max_speed_mps
+        i = e % s.cap
+        js = np.flatnonzero(s.obs[i] & np.isfinite(s.acc_t))
+        if js.size:
+            dist = np.linalg.norm(s.pos[i, js] - s.acc_pos[js], axis=1)
+            for j in js[dist > vmax * (s.time[i] - s.acc_t[js])]:
+                ref, t_ref = s.acc_pos[j], s.acc_t[j]
+                p_prev, t_prev = s.pos[i, j], s.time[i]
+                # the return: the first later step that is a jump again (from the glitch's previous
+                # sample) and lands within reach of the reference; steps within the limit continue it
+                back = None
+                for f in range(e + 1, last + 1):
+                    k = f % s.cap
+                    if not s.obs[k, j]:
+                        continue
+                    if (np.linalg.norm(s.pos[k, j] - p_prev) > vmax * (s.time[k] - t_prev)
+                            and np.linalg.norm(s.pos[k, j] - ref) <= vmax * (s.time[k] - t_ref)):
+                        back = f
+                        break
+                    p_prev, t_prev = s.pos[k, j], s.time[k]
+                if back is None:
+                    continue  # no return in sight: a real move or a glitch longer than the look-ahead
+                for f in range(e, back):
+                    k = f % s.cap
+                    if s.obs[k, j]:
+                        s.obs[k, j] = False
+                        s.pos[k, j] = np.nan
+                        self.stats["rejected"] += 1
+        ok = s.obs[i]
+        s.acc_pos[ok] = s.pos[i, ok]
+        s.acc_t[ok] = s.time[i]
 
     def _window(self, s: _Body, e: int, last: int) -> tuple[NDArray[np.int64], int]:
         lo = max(0, e - self.history, s.n_in - s.cap)
