@@ -322,6 +322,10 @@ class BoneGap:
     #: per-window memo shared by the frames and pseudo-gaps of one gap (world-coordinate curves do
     #: not depend on the frame)
     cache: dict[tuple[str, bytes, bytes], NDArray[np.float64]] | None = None
+    #: window world positions of every joint as observed (NaN where missing or fillable), and
+    #: this joint's index, when the caller asked for them (``with_donors=True``)
+    donors_w: NDArray[np.float64] | None = None
+    joint: int = -1
 
     def world_curve(self, kind: str, make: Callable[[], NDArray[np.float64]]) -> NDArray[np.float64]:
         """``make()`` memoised by ``kind`` and this gap's known/gap masks."""
@@ -351,10 +355,25 @@ class BoneGap:
         alt = None if self.alt is None else {k: v.hide(start, stop) for k, v in self.alt.items()}
         return BoneGap(tau=self.tau - self.tau[start - 1], dirs=np.where(known[:, None], self.dirs, np.nan),
                        known=known, gap=gap, i0=start - 1, i1=stop, spline=None, joint_w=jw,
-                       parent_w=self.parent_w, frames=self.frames, alt=alt, cache=self.cache)
+                       parent_w=self.parent_w, frames=self.frames, alt=alt, cache=self.cache,
+                       donors_w=self.donors_w, joint=self.joint)
 
 
 Estimator = Callable[[BoneGap], NDArray[np.float64]]
+
+
+def _donor_window(positions: NDArray[np.float64], fillable: NDArray[np.bool_], a: int, b: int,
+                  s: int, e: int) -> NDArray[np.float64]:
+    """Window ``a:b`` of the observed positions (NaN where missing or ``fillable``), keeping only
+    joints observed on every frame of the gap ``s:e`` and its edges.
+
+    So a pseudo-gap beside the gap sees the same donors as the gap itself (not, say, the rest of a
+    limb chain that lost the same frames). Filled entries are all ``fillable``, so this is the same
+    whenever it is called during the fill.
+    """
+    obs = np.where(fillable[a:b, :, None], np.nan, positions[a:b])
+    ok = np.asarray(np.isfinite(obs[s - 1 - a:e + 1 - a, :, 0]).all(axis=0))
+    return np.where(ok[None, :, None], obs, np.nan)
 
 
 def median_lengths(positions: NDArray[np.float64], skeleton: Skeleton, /) -> NDArray[np.float64]:
@@ -451,6 +470,7 @@ def bone_fill(
     short_blend: bool = False,
     short_blend_power: float = 2.0,
     extra_frames: tuple[Frame, ...] = (),
+    with_donors: bool = False,
 ) -> NDArray[np.float64]:
     """Fill every fillable gap bone by bone, root outward, with ``estimator`` in the local frame.
 
@@ -488,6 +508,9 @@ def bone_fill(
         (:func:`short_setting_errors`) and use the best, or with ``short_blend`` blend them by
         weights ``(best error / error) ** short_blend_power``; otherwise ``short_world_weight`` and
         ``short_tangent_frames`` with the Hermite world curve.
+    with_donors
+        Also hand the estimator :attr:`BoneGap.donors_w` (the other joints as observed, for
+        donor-based estimates).
     with_spline
         Also hand the estimator :attr:`BoneGap.spline`, the local directions from the rebuilt
         parent towards the joint's own per-coordinate cubic-spline fill.
@@ -568,7 +591,10 @@ def bone_fill(
             jw[~known] = np.nan
             bg = BoneGap(tau=time[a:b] - time[s - 1], dirs=np.where(known[:, None], dirs, np.nan),
                          known=known, gap=gap, i0=i0, i1=i1, spline=spl, joint_w=jw,
-                         parent_w=est[a:b, p], frames=F, cache={})
+                         parent_w=est[a:b, p], frames=F, cache={},
+                         donors_w=(_donor_window(est, fillable, a, b, s, e) if with_donors
+                                   else None),
+                         joint=j)
             if extra_frames:
                 bg.alt = {}
                 for fr in extra_frames:
@@ -581,7 +607,8 @@ def bone_fill(
                         continue
                     bg.alt[fr] = BoneGap(tau=bg.tau, dirs=np.where(k2[:, None], d2, np.nan),
                                          known=k2, gap=gap, i0=i0, i1=i1, joint_w=jw,
-                                         parent_w=bg.parent_w, frames=F2, cache=bg.cache)
+                                         parent_w=bg.parent_w, frames=F2, cache=bg.cache,
+                                         donors_w=bg.donors_w, joint=j)
             d = _normalize(np.asarray(estimator(bg), dtype=np.float64))
             if not np.isfinite(d).all():
                 spline_fill_gap(est, time, j, s, e, max(C, 4))

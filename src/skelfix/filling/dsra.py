@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from .._errors import check_param
 from ..skeleton import Skeleton
 from . import register
-from ._base import FillMethod
+from ._base import FillMethod, Gap
 from ._kinematics import (
     SHORT_SETTINGS,
     SMOOTH_SETTINGS,
@@ -50,6 +50,7 @@ from ._kinematics import (
     world_spline_dirs,
 )
 from .dynamic import dynamic_dirs
+from .pattern import Rigid, kabsch, rank_donors
 
 __all__ = ["DSRA", "weighted_polyfit", "fit_degree_press"]
 
@@ -155,6 +156,8 @@ def pseudo_gaps(bg: BoneGap, margin: int = 4) -> list[tuple[int, int]]:
 
 
 Candidate = Callable[[BoneGap], NDArray[np.float64]]
+#: candidates whose estimate is a world position (the same in every local frame)
+_FRAME_FREE = frozenset({"rigid"})
 
 
 def _candidate_dirs(bg: BoneGap, frame: str | None, f: Candidate) -> NDArray[np.float64]:
@@ -179,7 +182,8 @@ def validated_dirs(bg: BoneGap, candidates: dict[str, Candidate], *, mode: str, 
     """
     spans = pseudo_gaps(bg)
     frames: list[str | None] = [None, *sorted(bg.alt or {})]
-    keys = [(k, fr) for fr in frames for k in candidates]
+    # a frame-independent candidate (a world position) is scored once, not once per frame
+    keys = [(k, fr) for fr in frames for k in candidates if fr is None or k not in _FRAME_FREE]
     name = {kf: kf[0] if kf[1] is None else f"{kf[0]}@{kf[1]}" for kf in keys}
     est = {kf: _candidate_dirs(bg, kf[1], candidates[kf[0]]) for kf in keys}
     if not spans:
@@ -212,9 +216,61 @@ def validated_dirs(bg: BoneGap, candidates: dict[str, Candidate], *, mode: str, 
     return np.asarray(out), named
 
 
-_ESTIMATES = ("fused", "paper", "static", "dynamic", "hermite", "spline", "pchip")
+_RIGID = Rigid()
+
+
+def rigid_dirs(bg: BoneGap) -> NDArray[np.float64]:
+    """Local directions from the rebuilt parent towards the joint carried by its donors' rigid motion.
+
+    The donors are the three observed joints known over the whole gap and its edges whose distance
+    to the joint varied least over the window (:func:`skelfix.filling.pattern.rank_donors` and
+    :class:`~skelfix.filling.pattern.Rigid`'s collinearity rule), chosen on the real gap and kept by
+    its pseudo-gaps where known. The rigid motion taking them from the edge before the gap to each
+    gap frame (Kabsch) carries the joint's positions at both edges (the one after the gap first
+    brought back by the inverse motion to that edge), the two blended linearly in time, like the
+    ``rigid`` method. NaN (the candidate drops out) without three donors.
+    """
+    gi = np.flatnonzero(bg.gap)
+    nan = np.full((gi.size, 3), np.nan)
+    if bg.donors_w is None or bg.joint_w is None or bg.parent_w is None or bg.frames is None:
+        return nan
+    dw, jw, i0, i1 = bg.donors_w, bg.joint_w, bg.i0, bg.i1
+
+    def make() -> NDArray[np.float64]:
+        # donors chosen once per window, on the real gap (its BoneGap is scored first); a
+        # pseudo-gap keeps them if they are known over its own span, else picks again
+        cache = bg.cache if bg.cache is not None else {}
+        key = ("rigid-donors", b"", b"")
+        donors = cache.get(key)
+        if donors is None or not np.isfinite(dw[i0:i1 + 1, donors.astype(np.int64), 0]).all():
+            arr = np.array(dw, copy=True)
+            arr[:, bg.joint] = jw
+            g = Gap(joint=bg.joint, start=int(gi[0]), stop=int(i1))
+            donors = np.asarray(_RIGID._pick(arr, rank_donors(arr, bg.tau, g, context_s=np.inf), i0),
+                                dtype=np.float64)
+            if key not in cache:
+                cache[key] = donors
+        if donors.size < 3:
+            return nan
+        di = donors.astype(np.int64)
+        # rigid motions of the donors from the edge before the gap to every gap frame and to the
+        # edge after it (one batched Kabsch); the edge after is carried back to the first edge's
+        # pose by the inverse of the last, so each frame needs one fit, not two
+        dst = dw[np.append(gi, i1)][:, di]
+        r, t = kabsch(np.broadcast_to(dw[i0, di], dst.shape), dst)
+        p1 = r[-1].T @ (jw[i1] - t[-1])  # the joint's position after the gap, in the i0 pose
+        est0 = r[:-1] @ jw[i0] + t[:-1]
+        est1 = r[:-1] @ p1 + t[:-1]
+        w = (bg.tau[gi] / bg.tau[i1])[:, None]
+        return np.asarray((1 - w) * est0 + w * est1)
+
+    pos = bg.world_curve("rigid", make)
+    return np.einsum("nkc,nk->nc", bg.frames[bg.gap], pos - bg.parent_w[bg.gap])
+
+
+_ESTIMATES = ("fused", "paper", "static", "dynamic", "hermite", "spline", "pchip", "rigid")
 _WORLD_CURVES = ("hermite", "pchip", "linear")
-_CANDIDATES = ("static", "hermite", "spline", "pchip", "paper", "dynamic")
+_CANDIDATES = ("static", "hermite", "spline", "pchip", "paper", "dynamic", "rigid")
 
 
 def _is_int(v: object, lo: int) -> bool:
@@ -248,7 +304,10 @@ class DSRA(FillMethod):
         Estimates the validation chooses among: ``static`` (slerp, Steps 3-4), ``hermite`` (cubic
         spline of the bone direction through the context: velocity-matched angular interpolation),
         ``spline`` / ``pchip`` (the joint's per-coordinate interpolation, re-hung from the rebuilt
-        parent), ``paper`` (Step 7 fusion), ``dynamic`` (Steps 5-6).
+        parent), ``paper`` (Step 7 fusion), ``dynamic`` (Steps 5-6), ``rigid`` (the joint carried
+        by the rigid motion of three observed co-moving joints, :func:`rigid_dirs`; it drops out of
+        a gap without three such donors; not in the default: better on long gaps, but +20% time on a
+        long walk, ``docs/paper_method.md``, fourth pass).
     frame, extra_frames
         Local frame of the bone directions (``"world"``, ``"torso"`` or ``"parent"``, see
         :mod:`skelfix.filling._kinematics`), and other frames in which every candidate is also
@@ -394,7 +453,7 @@ class DSRA(FillMethod):
     def _table(self) -> dict[str, Candidate]:
         return {"static": static_dirs, "hermite": local_spline_dirs, "spline": world_spline_dirs,
                 "pchip": world_pchip_dirs, "paper": self._paper,
-                "dynamic": lambda b: dynamic_dirs(b, n_fit=self.n_fit)}
+                "dynamic": lambda b: dynamic_dirs(b, n_fit=self.n_fit), "rigid": rigid_dirs}
 
     def _estimate(self, bg: BoneGap, kind: str) -> NDArray[np.float64]:
         table = self._table()
@@ -422,7 +481,8 @@ class DSRA(FillMethod):
                          short_select=self.short_select, short_blend=self.short_blend,
                          short_blend_power=float(self.short_blend_power),
                          short_settings=self._short_settings(),
-                         extra_frames=tuple(self.extra_frames) if fused else ())
+                         extra_frames=tuple(self.extra_frames) if fused else (),
+                         with_donors="rigid" in self.candidates or kind == "rigid")
 
     def fill_array(self, positions: NDArray[np.float64], time: NDArray[np.float64], /, *,
                    fillable: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
