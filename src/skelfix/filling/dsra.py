@@ -246,7 +246,7 @@ def rigid_dirs(bg: BoneGap) -> NDArray[np.float64]:
             arr = np.array(dw, copy=True)
             arr[:, bg.joint] = jw
             g = Gap(joint=bg.joint, start=int(gi[0]), stop=int(i1))
-            donors = np.asarray(_RIGID._pick(arr, rank_donors(arr, bg.tau, g, context_s=np.inf), i0),
+            donors = np.asarray(_RIGID.pick_donors(arr, rank_donors(arr, bg.tau, g, context_s=np.inf), i0),
                                 dtype=np.float64)
             if key not in cache:
                 cache[key] = donors

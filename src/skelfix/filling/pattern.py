@@ -155,7 +155,8 @@ class Rigid(FillMethod):
         check_param("rigid", "n_donors", self.n_donors, isinstance(self.n_donors, int)
                     and not isinstance(self.n_donors, bool) and self.n_donors >= 3, "an int >= 3")
 
-    def _pick(self, src: NDArray[np.float64], donors: list[int], frame: int) -> list[int]:
+    def pick_donors(self, src: NDArray[np.float64], donors: list[int], frame: int) -> list[int]:
+        """The first ``n_donors`` of the ranked ``donors`` that are not collinear (within 1 mm) in ``frame``."""
         chosen: list[int] = []
         for d in donors:
             trial = [*chosen, d]
@@ -175,7 +176,7 @@ class Rigid(FillMethod):
         out = positions
         for g in gaps(fillable):
             a, b = g.start - 1, g.stop
-            donors = self._pick(src, rank_donors(src, time, g, context_s=self.context_s), a)
+            donors = self.pick_donors(src, rank_donors(src, time, g, context_s=self.context_s), a)
             if len(donors) < self.n_donors:
                 continue
             cur = src[g.start:g.stop][:, donors]

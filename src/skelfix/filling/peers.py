@@ -131,7 +131,7 @@ if _gf is not None:
             out = positions
             pick = Rigid(context_s=self.context_s)
             for g in gaps(fillable):
-                donors = pick._pick(src, rank_donors(src, time, g, context_s=self.context_s),
+                donors = pick.pick_donors(src, rank_donors(src, time, g, context_s=self.context_s),
                                     g.start - 1)
                 if len(donors) < 3:
                     continue
