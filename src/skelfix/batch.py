@@ -97,19 +97,17 @@ def repair_file(inp: str, out: str, report: str | None, options: dict[str, Any],
             r, rep = repair(m, **options)
             repaired.append(r)
             reps.append(rep)
-        reports = [rep.to_dict() for rep in reps]
         sio.write(repaired if len(repaired) > 1 else repaired[0], out)
+        from .io._atomic import write_text
+
         if html:
-            from .io._atomic import write_text
             from .report_page import report_html
 
             write_text(html, report_html(motions, repaired, reps, source=Path(inp).name,
                                          output=Path(out).name))
         if report:
-            from .io._atomic import atomic_write
-
-            with atomic_write(report, "w", encoding="utf-8") as f:
-                json.dump({"input": inp, "output": out, "bodies": reports}, f, indent=1)
+            doc = {"input": inp, "output": out, "bodies": [rep.to_dict() for rep in reps]}
+            write_text(report, json.dumps(doc, indent=1))
         n_filled = sum(int(np.count_nonzero(r.filled)) for r in repaired)
         return BatchResult(inp, out, report, True, None, time.perf_counter() - t0,
                            len(repaired), n_filled)

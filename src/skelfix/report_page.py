@@ -72,7 +72,7 @@ def _figure_module() -> Any:
     return Figure
 
 
-def _categories(raw: Motion, out: Motion, rep: Report) -> NDArray[np.int8]:
+def _categories(raw: Motion, rep: Report) -> NDArray[np.int8]:
     """Per sample: -1 never present, 0 observed, 1 filled, 2 swapped back, 3 left missing."""
     cat = np.full((raw.n_frames, raw.n_joints), -1, dtype=np.int8)
     cat[~np.isnan(raw.positions[..., 0])] = 0
@@ -178,7 +178,7 @@ def _body_section(raw: Motion, out: Motion, rep: Report, Figure: Any) -> str:
     rows[1:1] = [[f"flagged: {_esc(r)}", f"{int(v)}", f"{100.0 * int(v) / n:.2f} %"]
                  for r, v in dict(t.get("flagged", {})).items()]
     parts.append("<h3>What was found and done</h3>" + _table(["", "samples", "share"], rows))
-    cat = _categories(raw, out, rep)
+    cat = _categories(raw, rep)
     if Figure is not None:
         parts.append(_repair_map(Figure, raw, cat, rep))
     # per joint
