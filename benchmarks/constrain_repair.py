@@ -16,7 +16,9 @@ Prints per gap length and setting (``constrain=True`` / ``False``): spans, media
 correlation of expected and actual, mean bone error (mm) in the hidden frames against the interval
 the constraint stage aims at (:func:`skelfix.constrain.length_targets`, 0 inside it), and the
 velocity step at the span edges (mean over edges of the change of velocity across the edge, mm/s),
-output against the truth's.
+output against the truth's. Then per span (the same spans with and without the constraint): the
+share of spans whose largest edge step exceeds the truth's, with and without the constraint, and
+what the constraint adds to a span's largest edge step (median, 95th percentile, largest; mm/s).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from __future__ import annotations
 import argparse
 from collections import defaultdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.stats import spearmanr
@@ -89,7 +92,7 @@ def main() -> None:
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     takes = _takes(args.data)
-    rows: dict[tuple[int, bool], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    rows: dict[tuple[int, bool], dict[str, list[Any]]] = defaultdict(lambda: defaultdict(list))
     n_spans = 0
     for take in takes:
         obs = observed_mask(take)
@@ -116,8 +119,14 @@ def main() -> None:
                         r["act"].append(act)
                         e = exp.get((take.joints[j], a))
                         r["exp"].append(np.nan if e is None else float(e))
-                        r["step_out"] += _edge_steps(x, take.time, j, a, b)
-                        r["step_truth"] += _edge_steps(truth, take.time, j, a, b)
+                        so = _edge_steps(x, take.time, j, a, b)
+                        st = _edge_steps(truth, take.time, j, a, b)
+                        r["step_out"] += so
+                        r["step_truth"] += st
+                        r["span_step"].append(max(so, default=np.nan))
+                        r["span_step_truth"].append(max(st, default=np.nan))
+                        r["span_id"].append(f"{Path(take.meta.get('source', '?')).name}:"
+                                            f"{take.joints[j]}:{a}-{b}")
                         # the bone to the parent and to every child: how far its length lies
                         # outside the interval the constraint stage aims at (0 inside)
                         for c, p in [(j, parents[j])] + [(k, j) for k in take.skeleton.children[j]]:
@@ -146,6 +155,20 @@ def main() -> None:
         print(f"{'all':>4}{constrain!s:>10}{a_.size:>6}{np.median(a_):>8.1f}{a_.mean():>8.1f}"
               f"{np.median(a_ / e_):>8.2f}{np.mean(a_ / e_ < 2):>7.2f}"
               f"{spearmanr(e_, a_).statistic:>6.2f}")
+    print("per span: share with the largest edge step above the truth's (constrain True / False); "
+          "what the constraint adds to it, mm/s: median, 95th pct, max")
+    for m in LENGTHS:
+        on, off = rows[(m, True)], rows[(m, False)]
+        s_on, s_off = np.array(on["span_step"]), np.array(off["span_step"])
+        tr = np.array(on["span_step_truth"])
+        ok = np.isfinite(s_on) & np.isfinite(s_off) & np.isfinite(tr)
+        add = s_on[ok] - s_off[ok]
+        ids = np.array(on["span_id"])[ok]
+        worst = np.argsort(-add)[:3]
+        print(f"{m:>4} spans={int(ok.sum())} above truth {np.mean(s_on[ok] > tr[ok]):.2f} / "
+              f"{np.mean(s_off[ok] > tr[ok]):.2f}; added {np.median(add):.0f} "
+              f"{np.percentile(add, 95):.0f} {add.max():.0f}; largest at "
+              + ", ".join(f"{ids[i]} (+{add[i]:.0f})" for i in worst))
 
 
 if __name__ == "__main__":

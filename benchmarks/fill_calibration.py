@@ -7,7 +7,12 @@ computes from pseudo-gaps beside it (what ``skelfix repair`` puts in its report)
 
 Run::
 
-    python benchmarks/fill_calibration.py DATA_DIR [DATA_DIR ...] [--reps 3] [--method dsra]
+    python benchmarks/fill_calibration.py DATA_DIR [DATA_DIR ...] [--reps 3] [--method dsra] \
+        [--constrain] [--groups azure kinect_v1]
+
+With ``--constrain`` the fill and the estimate both go through the constraint as in
+:func:`skelfix.repair`: the calibrated lengths and the length statistics measured once on the
+real fill and passed to the pseudo-gap pass.
 
 Prints, per group and gap length: runs, median actual/expected ratio, share of runs with actual
 < 2x expected, Spearman correlation of expected and actual, and the share of runs that got an
@@ -25,6 +30,7 @@ from scipy.stats import spearmanr
 from skelfix import Motion
 from skelfix.bench.data import load
 from skelfix.bench.gaps import simulate_cases
+from skelfix.constrain import bone_lengths, length_stats, unfilled_lengths
 from skelfix.filling import get_method
 from skelfix.flags import runs
 from skelfix.pipeline import expected_errors
@@ -40,9 +46,12 @@ def main() -> None:
     ap.add_argument("--method", default="dsra")
     ap.add_argument("--constrain", action="store_true",
                     help="score and predict after the bone-length constraint (as skelfix.repair)")
+    ap.add_argument("--groups", nargs="+", default=None, help="only these groups")
     args = ap.parse_args()
     fm = get_method(args.method)
     seqs, _ = load(args.data)
+    if args.groups:
+        seqs = [s for s in seqs if s.group in args.groups]
     byid = {s.id: s for s in seqs}
     cases = simulate_cases([(s.id, s.observed, s.truth.skeleton, s.fps) for s in seqs],
                            gap_frames=args.gaps, patterns=args.patterns, reps=args.reps,
@@ -58,14 +67,16 @@ def main() -> None:
         m = Motion(positions=pos, time=s.truth.time, skeleton=s.truth.skeleton)
         est = fm.fill_array(pos.copy(), s.truth.time, fillable=fillable, skeleton=s.truth.skeleton)
         wrote = fillable & np.isfinite(est).all(axis=2)
+        lengths = stats = None
         if args.constrain:
-            from skelfix.constrain import bone_lengths
-
             f = m.replace(positions=np.where(wrote[..., None], est, pos), filled=wrote, op="fill",
                           params={})
-            est = np.asarray(bone_lengths(f).positions)
-        exp = {(e["joint"], e["start"]): e for e in expected_errors(m, wrote, fm,
-                                                                    constrain=args.constrain)}
+            lengths = unfilled_lengths(f)
+            stats = length_stats(f.positions, wrote, f.skeleton, lengths, f.time)
+            est = np.asarray(bone_lengths(f, lengths=lengths, stats=stats).positions)
+        exp = {(e["joint"], e["start"]): e
+               for e in expected_errors(m, wrote, fm, constrain=args.constrain, lengths=lengths,
+                                        stats=stats)}
         key = (s.group, c.gap_frames)
         for j in range(pos.shape[1]):
             for a, b in runs(wrote[:, j]):
@@ -92,8 +103,8 @@ def main() -> None:
         p = np.array(lst)
         r = p[:, 1] / p[:, 0]
         print(f"{g:<8}{'all':>4}{len(p):>6}{np.mean(p[:, 0]):>8.1f}{np.mean(p[:, 1]):>8.1f}"
-              f"{np.median(r):>12.2f}{np.mean(r < 2):>10.2f}"
-              f"{spearmanr(p[:, 0], p[:, 1]).statistic:>10.2f}")
+              f"{np.median(r):>12.3f}{np.mean(r < 2):>10.3f}"
+              f"{spearmanr(p[:, 0], p[:, 1]).statistic:>10.3f}")
 
 
 if __name__ == "__main__":

@@ -18,16 +18,18 @@ calibrated lengths instead (the stage as it was). Observed samples, and samples 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
-from ._errors import check_param
+from ._errors import ParameterError, check_param
 from .calibrate import median_bone_lengths
 from .motion import Motion, observed_mask
 from .skeleton import Skeleton
 
-__all__ = ["bone_lengths", "constrain_array", "length_targets", "project_bone_lengths", "TARGETS",
-           "unfilled_lengths"]
+__all__ = ["bone_lengths", "constrain_array", "length_targets", "length_stats", "LengthStats",
+           "project_bone_lengths", "TARGETS", "unfilled_lengths"]
 
 #: what the filled bones are projected onto (see :func:`bone_lengths`)
 TARGETS: tuple[str, ...] = ("edges", "calibrated")
@@ -291,6 +293,62 @@ def _timescales(series: NDArray[np.float64], mu: NDArray[np.float64],
     return taus, var, sf
 
 
+@dataclass(frozen=True)
+class LengthStats:
+    """What :func:`length_targets` measures on a take's observed bone lengths, once per take.
+
+    ``bones`` the joints whose bone (to the parent) has statistics; per bone, ``taus`` the
+    correlation time of its length (seconds, :func:`_timescales`), ``var`` its variance around
+    the calibrated length and ``sf`` its structure function (lags in frames, ``(n_lags, n_bones)``);
+    ``dt`` the frame interval (s). Made by :func:`length_stats`; pass it to :func:`length_targets`
+    (or :func:`constrain_array`) to reuse it, e.g. for the pseudo-gap fills of the expected error,
+    which see the same take.
+    """
+
+    bones: NDArray[np.intp]
+    taus: NDArray[np.float64]
+    var: NDArray[np.float64]
+    sf: NDArray[np.float64]
+    dt: float
+
+
+def length_stats(
+    positions: NDArray[np.float64],
+    unknown: NDArray[np.bool_],
+    skeleton: Skeleton,
+    lengths: NDArray[np.float64],
+    time: NDArray[np.float64] | None = None,
+    /,
+) -> LengthStats:
+    """The bone-length statistics of :func:`length_targets`, measured where no end is ``unknown``.
+
+    ``unknown`` marks the samples whose lengths must not count (the filled ones, and any kept
+    tracker guess); NaN samples never count.
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    n, nj = pos.shape[:2]
+    cal = np.asarray(lengths, dtype=np.float64)
+    parents = np.asarray(skeleton.parents)
+    bones = np.array([c for c in range(nj) if parents[c] >= 0 and np.isfinite(cal[c])], dtype=np.intp)
+    if n == 0 or bones.size == 0:
+        return LengthStats(bones, np.full(bones.size, np.inf), np.zeros(bones.size),
+                           np.full((1, bones.size), np.nan), 1.0)
+    t = np.arange(n, dtype=np.float64) if time is None else np.asarray(time, dtype=np.float64)
+    par = parents[bones]
+    unk = np.asarray(unknown, dtype=bool)
+    finite = np.isfinite(pos[..., 0])
+    known = finite[:, bones] & finite[:, par] & ~unk[:, bones] & ~unk[:, par]
+    sr = _stat_rows(n)
+    flat = sr.reshape(-1)
+    sub = pos if flat.size == n else pos[flat]
+    dd = sub[:, bones] - sub[:, par]
+    series = np.where(known[flat], np.sqrt(np.einsum("ijk,ijk->ij", dd, dd)),
+                      np.nan).reshape(sr.shape[0], sr.shape[1], bones.size)
+    dt = float(np.median(np.diff(t))) if n > 1 else 1.0
+    taus, var, sf = _timescales(series, cal[bones], max_lag=min(n // 2, 150))
+    return LengthStats(bones, taus * dt, var, sf, dt)
+
+
 def length_targets(
     positions: NDArray[np.float64],
     movable: NDArray[np.bool_],
@@ -298,6 +356,8 @@ def length_targets(
     lengths: NDArray[np.float64],
     time: NDArray[np.float64] | None = None,
     /,
+    *,
+    stats: LengthStats | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Per frame, the length each bone with a movable end should have: it follows the gap's edges.
 
@@ -319,6 +379,10 @@ def length_targets(
     time
         ``(n_frames,)`` seconds (default: frame indices); distances to the edges are measured in
         time, so dropped frames count.
+    stats
+        The bone-length statistics (:func:`length_stats`); default: measured here on the samples
+        that are not ``movable``. Pass them to measure once and reuse (the repair measures them on
+        its real fill and reuses them for the expected error's pseudo-gap fills).
 
     The second array is the half-width of the plausible interval around the target: two root mean
     square changes of the bone's observed length over the distance to the nearer edge (its
@@ -343,7 +407,7 @@ def length_targets(
         return out, band
     t = np.arange(n, dtype=np.float64) if time is None else np.asarray(time, dtype=np.float64)
     parents = np.asarray(skeleton.parents)
-    bones = np.array([c for c in range(nj) if parents[c] >= 0 and np.isfinite(cal[c])], dtype=int)
+    bones = np.array([c for c in range(nj) if parents[c] >= 0 and np.isfinite(cal[c])], dtype=np.intp)
     if bones.size == 0:
         return out, band
     par = parents[bones]
@@ -354,15 +418,13 @@ def length_targets(
     if not affected.any():
         return out, band
     known = both & ~mov[:, bones] & ~mov[:, par]
-    sr = _stat_rows(n)
-    flat = sr.reshape(-1)
-    sub = pos if flat.size == n else pos[flat]
-    dd = sub[:, bones] - sub[:, par]
-    series = np.where(known[flat], np.sqrt(np.einsum("ijk,ijk->ij", dd, dd)),
-                      np.nan).reshape(sr.shape[0], sr.shape[1], bones.size)
-    dt = float(np.median(np.diff(t))) if n > 1 else 1.0
-    taus, var, sf = _timescales(series, cal[bones], max_lag=min(n // 2, 150))
-    taus = taus * dt
+    if stats is None:
+        stats = length_stats(pos, mov, skeleton, cal, t)
+    elif not np.array_equal(stats.bones, bones):
+        raise ParameterError(
+            "length_targets: stats were measured for other bones (another skeleton or other "
+            "calibrated lengths); fix: make them with length_stats on this take and lengths")
+    taus, var, sf, dt = stats.taus, stats.var, stats.sf, stats.dt
     idx = np.arange(n)[:, None]
     # per bone, the last and the next frame where both ends are fixed (the span's edges)
     prev_all = np.maximum.accumulate(np.where(known, idx, -1), axis=0)
@@ -420,6 +482,7 @@ def bone_lengths(
     lengths: NDArray[np.float64] | None = None,
     only_filled: bool = True,
     targets: str = "edges",
+    stats: LengthStats | None = None,
 ) -> Motion:
     """Put the filled samples of ``motion`` at plausible bone lengths (see :func:`length_targets`).
 
@@ -440,6 +503,9 @@ def bone_lengths(
         no step where the span meets observed data. ``"calibrated"``: every filled sample is put
         at ``lengths`` (the stage before skelfix 0.x; steps at the edges where the tracker's
         lengths drift).
+    stats
+        Bone-length statistics of :func:`length_stats` to reuse (default: measured on ``motion``'s
+        samples that are not filled).
 
     Returns
     -------
@@ -471,7 +537,7 @@ def bone_lengths(
     filled = np.asarray(motion.filled, dtype=bool)
     movable = filled if only_filled else np.ones(filled.shape, dtype=bool)
     out = constrain_array(motion.positions, movable, motion.skeleton, lengths, motion.time,
-                          targets=targets)
+                          targets=targets, stats=stats)
     before = motion.positions
     moved = int(((out != before) & ~(np.isnan(out) & np.isnan(before))).any(axis=2).sum())
     out.setflags(write=False)  # ours alone: the new Motion shares it instead of copying
@@ -489,14 +555,16 @@ def constrain_array(
     /,
     *,
     targets: str = "edges",
+    stats: LengthStats | None = None,
 ) -> NDArray[np.float64]:
     """Array form of :func:`bone_lengths` (what :func:`skelfix.repair` and the bench run).
 
-    ``targets="edges"`` projects onto :func:`length_targets`, ``"calibrated"`` onto ``lengths``.
-    Returns a new array; samples not ``movable`` are bit-identical.
+    ``targets="edges"`` projects onto :func:`length_targets` (with ``stats`` when given),
+    ``"calibrated"`` onto ``lengths``. Returns a new array; samples not ``movable`` are
+    bit-identical.
     """
     check_param("constrain_array", "targets", targets, targets in TARGETS, f"one of {TARGETS}")
     if targets == "edges":
-        goal, band = length_targets(positions, movable, skeleton, lengths, time)
+        goal, band = length_targets(positions, movable, skeleton, lengths, time, stats=stats)
         return project_bone_lengths(positions, movable, skeleton, goal, band)
     return project_bone_lengths(positions, movable, skeleton, lengths)

@@ -17,9 +17,9 @@ from numpy.typing import NDArray
 
 from . import detect
 from ._errors import ParameterError, check_param
-from .constrain import bone_lengths, unfilled_lengths
+from .constrain import bone_lengths, length_stats, unfilled_lengths
+from .expected_error import expected_errors
 from .filling import fill, get_method
-from .filling.auto import pseudo_spans
 from .flags import REASONS, Flags
 from .gap_rule import check_max_gap_s
 from .motion import Motion
@@ -47,116 +47,6 @@ def default_reasons(motion: Motion, /) -> tuple[str, ...]:
     return DEFAULT_REASONS if motion.confidence is not None else DEFAULT_REASONS_NO_CONFIDENCE
 
 
-def expected_errors(
-    masked: Motion,
-    wrote: NDArray[np.bool_],
-    method: Any,
-    /,
-    *,
-    constrain: bool = True,
-    lengths: NDArray[np.float64] | None = None,
-) -> list[dict[str, Any]]:
-    """Expected error of every filled run, measured by filling pseudo-gaps cut beside it.
-
-    For each run of ``wrote`` (joint ``j``, frames ``a .. b-1``, ``m = b - a``) the same-length spans
-    shifted by ``m + 4`` frames before and after it are hidden when they (and their two edge frames)
-    are observed for that joint (:func:`skelfix.filling.auto.pseudo_spans`). Because the shift
-    depends only on the length, joints that lost the same frames (a limb chain) get pseudo-gaps
-    that hide the same frames too. All
-    pseudo-gaps are filled with ``method`` in one call (the real gaps stay missing, as they are
-    during the real fill), the bone-length constraint is applied when ``constrain``, and the mean
-    3-D distance to the hidden truth over each pseudo-gap is its error.
-
-    Parameters
-    ----------
-    masked
-        The motion the fill saw (NaN where masked or missing).
-    wrote
-        ``(n_frames, n_joints)`` samples the real fill wrote.
-    method
-        The :class:`~skelfix.filling.FillMethod` instance used.
-    constrain
-        Apply :func:`skelfix.constrain.bone_lengths` to the pseudo-gap fills as :func:`repair` does.
-    lengths
-        Calibrated bone lengths for the constraint (default: from ``masked``'s observed samples).
-
-    Returns
-    -------
-    list of dict
-        One per filled run, in joint then time order: ``{"joint" (index), "start", "stop",
-        "expected_error_mm", "expected_error_from", "n_pseudo_gaps"}``. ``expected_error_from`` is
-        ``"pseudo-gaps beside it"`` (mean over its own 1-2 pseudo-gaps), ``"similar gaps"`` (no room
-        beside it: the median over pseudo-gaps of the same joint with 0.5-2x its length, else of
-        any joint) or ``None`` with ``expected_error_mm`` None when nothing comparable was measured.
-    """
-    pos = np.asarray(masked.positions)
-    n, nj = pos.shape[:2]
-    gaps_, spans, pseudo = pseudo_spans(~np.isnan(pos[..., 0]), np.asarray(wrote, dtype=bool))
-    err_frame = np.full((n, nj), np.nan)
-    if pseudo.any():
-        # (memory: at most three take-sized arrays beside ``pos`` at any time, see docs/benchmarks.md)
-        hid = np.array(pos, copy=True)
-        hid[pseudo] = np.nan
-        est = np.asarray(method.fill_array(np.array(hid, copy=True), masked.time,
-                                           fillable=pseudo, skeleton=masked.skeleton),
-                         dtype=np.float64)
-        ok = pseudo & np.isfinite(est).all(axis=2)
-        if constrain and ok.any():
-            if not est.flags.writeable or not est.flags.owndata:
-                est = est.copy()
-            np.copyto(est, hid, where=~ok[..., None])
-            del hid
-            est.setflags(write=False)
-            tmp = masked.replace(positions=est, filled=np.asarray(masked.filled) | ok, op="pseudo_fill",
-                                 params={})
-            del est
-            est = np.asarray(bone_lengths(tmp, lengths=lengths).positions)
-            del tmp
-        err_frame[ok] = np.linalg.norm(est[ok] - pos[ok], axis=1)
-    out: list[dict[str, Any]] = []
-    measured: list[tuple[int, int, float]] = []   # joint, length, error (m) per pseudo-gap
-    own: list[list[float]] = []
-    # per joint, contiguous; cumulative count of unmeasured frames (a span is complete when 0)
-    err_t = np.ascontiguousarray(err_frame.T)
-    n_bad = np.zeros((nj, n + 1), dtype=np.int64)
-    np.cumsum(~np.isfinite(err_t), axis=1, out=n_bad[:, 1:])
-    for (j, _a, _b), mine in zip(gaps_, spans, strict=True):
-        es = []
-        for pa, pb in mine:
-            if n_bad[j, pb] == n_bad[j, pa]:
-                e = err_t[j, pa:pb]
-                es.append(float(e.sum() / e.size))   # = e.mean()
-                measured.append((j, pb - pa, es[-1]))
-        own.append(es)
-    mj = np.array([t[0] for t in measured], dtype=np.int64)
-    ml = np.array([t[1] for t in measured], dtype=np.int64)
-    me = np.array([t[2] for t in measured], dtype=np.float64)
-    similar: dict[tuple[int, int], float | None] = {}
-
-    def like(j: int, m: int) -> float | None:
-        if (j, m) not in similar:
-            near = (ml >= 0.5 * m) & (ml <= 2 * m)
-            mine = near & (mj == j)
-            sel = mine if mine.any() else near
-            similar[(j, m)] = float(np.median(me[sel])) if sel.any() else None
-        return similar[(j, m)]
-
-    for (j, a, b), es in zip(gaps_, own, strict=True):
-        m = b - a
-        src: str | None = "pseudo-gaps beside it"
-        if es:
-            # = np.mean(es) (one or two pseudo-gaps, without the array round trip)
-            v: float | None = (es[0] if len(es) == 1 else (es[0] + es[1]) / 2 if len(es) == 2
-                               else float(np.mean(es)))
-        else:
-            v = like(j, m)
-            src = "similar gaps" if v is not None else None
-        out.append({"joint": j, "start": a, "stop": b,
-                    "expected_error_mm": None if v is None else round(1000.0 * v, 2),
-                    "expected_error_from": src, "n_pseudo_gaps": len(es)})
-    return out
-
-
 def _reasons(reasons: str | Iterable[str] | None, motion: Motion) -> tuple[str, ...]:
     if reasons is None:
         return default_reasons(motion)
@@ -172,6 +62,15 @@ def _reasons(reasons: str | Iterable[str] | None, motion: Motion) -> tuple[str, 
 
 def _detect(motion: Motion, reasons: tuple[str, ...], options: Mapping[str, Any]) -> Flags:
     return detect.find_problems(motion, reasons=list(reasons), **dict(options))
+
+
+def _restore_kept(out: Motion, work: Motion, kept: NDArray[np.bool_]) -> Motion:
+    """``out`` with the ``kept`` samples at ``work``'s (the tracker's) values, marked unrepaired."""
+    if not kept.any():
+        return out
+    pos = np.where(kept[..., None], work.positions, out.positions)
+    return out.replace(positions=pos, unrepaired=np.asarray(out.unrepaired) | kept,
+                       op="keep_unrepaired", params={"n": int(kept.sum())})
 
 
 @dataclass(frozen=True)
@@ -242,12 +141,24 @@ def run_stages(
     # repaired before, whose filled mask already holds earlier fills
     wrote = masked & ~np.isnan(np.asarray(out.positions)[..., 0])
     expected: dict[tuple[int, int], dict[str, Any]] = {}
-    lengths = None
+    left = masked & ~wrote
+    # a flagged sample the fill could not write keeps the tracker's value (after any swap-back),
+    # marked unrepaired: it goes back before the constraint, so that a filled joint's bone to a
+    # kept one is constrained against the value the output holds (see _restore_kept)
+    kept = (left & ~np.isnan(np.asarray(work.positions)[..., 0]) if not drop_unrepaired
+            else np.zeros_like(left))
+    lengths = stats = None
+    restored = False
     if constrain and wrote.any():
-        lengths = unfilled_lengths(out)   # computed once, shared with the pseudo-gap pass
-        out = bone_lengths(out, lengths=lengths)
+        # computed once, shared with the pseudo-gap pass: the calibrated lengths and the length
+        # statistics (kept tracker guesses count in neither)
+        lengths = unfilled_lengths(out)
+        out, restored = _restore_kept(out, work, kept), True
+        stats = length_stats(out.positions, wrote | kept, out.skeleton, lengths, out.time)
+        out = bone_lengths(out, lengths=lengths, stats=stats)
     if expected_error and wrote.any():
-        for e in expected_errors(masked_motion, wrote, fm, constrain=constrain, lengths=lengths):
+        for e in expected_errors(masked_motion, wrote, fm, constrain=constrain, lengths=lengths,
+                                 stats=stats):
             expected[(e["joint"], e["start"])] = e
     smooth_name = None
     if smooth is not None:
@@ -256,18 +167,10 @@ def run_stages(
         smooth_name = out.history[-1]["params"]["method"]
         if constrain and wrote.any():
             # smoothing moves filled samples off their lengths again: project once more
-            out = bone_lengths(out)
-    left = masked & ~wrote
-    kept = np.zeros_like(left)
-    if not drop_unrepaired and left.any():
-        # nothing measured is lost: a flagged sample the fill could not write keeps the tracker's
-        # value (after any swap-back), marked unrepaired
-        kept = left & ~np.isnan(np.asarray(work.positions)[..., 0])
-        if kept.any():
-            pos = np.where(kept[..., None], work.positions, out.positions)
-            out = out.replace(positions=pos, unrepaired=kept, op="keep_unrepaired",
-                              params={"n": int(kept.sum())})
-            left = left & ~kept
+            out = bone_lengths(out, lengths=lengths, stats=stats)
+    if not restored or smooth is not None:  # nothing measured is lost (see above)
+        out = _restore_kept(out, work, kept)
+    left = left & ~kept
     if swapped.any():  # skelfix changed these samples: say so in the output's filled mask
         out = out.replace(filled=np.asarray(out.filled) | swapped)
     before = np.asarray(motion.unrepaired)
