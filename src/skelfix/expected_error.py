@@ -118,6 +118,7 @@ class _Spans:
             if p >= 0:
                 self.adj[c].append(int(p))
                 self.adj[int(p)].append(c)
+        self._step: NDArray[np.float64] | None = None
 
     def observed(self, u: int, lo: int, hi: int) -> bool:
         """Joint ``u`` known in every frame ``lo .. hi`` (inclusive)."""
@@ -140,25 +141,54 @@ class _Spans:
             frontier = nxt
         return sorted(out)
 
-    def chord(self, joints: list[int], a: int, b: int) -> float:
-        """Mean distance of ``joints`` over ``a .. b-1`` from the straight line between their
-        positions at the edge frames (NaN when not all known)."""
-        if not joints or not all(self.observed(u, a - 1, b) for u in joints):
-            return float("nan")
-        t = self.t
-        w = ((t[a:b] - t[a - 1]) / (t[b] - t[a - 1]))[:, None, None]
-        x = self.pos[:, joints]
-        line = x[a - 1][None] * (1.0 - w) + x[b][None] * w
-        return float(np.linalg.norm(x[a:b] - line, axis=2).mean())
+    def chords(self, spans: list[tuple[int, int, list[int]]]) -> NDArray[np.float64]:
+        """Per ``(a, b, joints)``: the mean distance of ``joints`` over ``a .. b-1`` from the
+        straight line between their positions at the edge frames ``a-1`` and ``b`` (NaN unless all
+        are known there). Batched by span length."""
+        out = np.full(len(spans), np.nan)
+        n = self.pos.shape[0]
+        # one row per (span, joint); a span's value is the mean over its joints' rows
+        item = np.array([i for i, (_a, _b, js) in enumerate(spans) for _ in js], dtype=np.intp)
+        if item.size == 0:
+            return out
+        lo = np.array([a - 1 for a, _b, js in spans for _ in js], dtype=np.intp)
+        hi = np.array([b for _a, b, js in spans for _ in js], dtype=np.intp)
+        joint = np.array([u for _a, _b, js in spans for u in js], dtype=np.intp)
+        inside = (lo >= 0) & (hi < n)
+        loc, hic = np.clip(lo, 0, n - 1), np.clip(hi, 0, n - 1)
+        known = inside & (self.csum[hic + 1, joint] - self.csum[loc, joint] == hic + 1 - loc)
+        val = np.full(item.size, np.nan)
+        for m in np.unique((hi - lo - 1)[known]):
+            sel = np.flatnonzero(known & (hi - lo - 1 == m))
+            fr = lo[sel, None] + np.arange(int(m) + 2)[None, :]          # (k, m + 2)
+            t = self.t[fr]
+            w = ((t[:, 1:-1] - t[:, :1]) / (t[:, -1:] - t[:, :1]))[..., None]
+            x = self.pos[fr, joint[sel, None]]                           # (k, m + 2, 3)
+            line = x[:, :1] * (1.0 - w) + x[:, -1:] * w
+            val[sel] = np.linalg.norm(x[:, 1:-1] - line, axis=2).mean(axis=1)
+        cnt = np.bincount(item, minlength=len(spans))
+        tot = np.bincount(item, weights=val, minlength=len(spans))   # NaN where any joint is
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = np.where(cnt > 0, tot / np.where(cnt > 0, cnt, 1), np.nan)
+        return out
 
-    def speed(self, j: int, a: int, b: int) -> float:
-        """Mean speed of joint ``j`` over the known frame steps just outside ``a .. b-1``."""
-        v = []
-        for i0, i1 in ((a - 2, a - 1), (b, b + 1)):
-            if self.observed(j, i0, i1):
-                d = np.linalg.norm(self.pos[i1, j] - self.pos[i0, j])
-                v.append(float(d / (self.t[i1] - self.t[i0])))
-        return float(np.mean(v)) if v else float("nan")
+    def speeds(self, joint: NDArray[np.intp], a: NDArray[np.intp],
+               b: NDArray[np.intp]) -> NDArray[np.float64]:
+        """Per span, the mean speed of its joint over the known frame steps ``a-2 -> a-1`` and
+        ``b -> b+1`` just outside ``a .. b-1`` (NaN when neither is known)."""
+        if self._step is None:
+            d = np.linalg.norm(np.diff(self.pos, axis=0), axis=2)
+            self._step = d / np.diff(self.t)[:, None]          # NaN where an end is missing
+        n = self.pos.shape[0]
+        got = []
+        for i0 in (a - 2, b):
+            ok = (i0 >= 0) & (i0 + 1 < n)
+            got.append(np.where(ok, self._step[np.clip(i0, 0, max(n - 2, 0)), joint], np.nan))
+        both = np.stack(got)
+        fin = np.isfinite(both)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(fin.any(axis=0), np.where(fin, both, 0.0).sum(axis=0) / fin.sum(axis=0),
+                            np.nan)
 
 
 def span_difficulty(
@@ -182,7 +212,9 @@ def span_difficulty(
     """
     sp = _Spans(positions, time, parents)
     ps = sp.partners(joint, start, stop) if partners is None else list(partners)
-    return ps, sp.chord(ps, start, stop), sp.speed(joint, start, stop)
+    ix = np.array([joint], dtype=np.intp)
+    return (ps, float(sp.chords([(start, stop, ps)])[0]),
+            float(sp.speeds(ix, ix * 0 + start, ix * 0 + stop)[0]))
 
 
 def _ratio(gap: float, pseudo: float, floor: float) -> float:
@@ -262,18 +294,30 @@ def expected_errors(
             similar[(j, m)] = float(np.median(me[sel])) if sel.any() else None
         return similar[(j, m)]
 
+    # the difficulty of every gap and of each of its pseudo-gaps, measured with the gap's partners
+    spans: list[tuple[int, int, list[int]]] = []
+    owner: list[int] = []
+    for i, ((j, a, b), es) in enumerate(zip(gaps_, errors, strict=True)):
+        if es:
+            ps = views.partners(j, a, b)
+            spans += [(a, b, ps)] + [(pa, pb, ps) for pa, pb, _e in es]
+            owner += [i] * (1 + len(es))
+    chord = views.chords(spans)
+    sj = np.array([gaps_[i][0] for i in owner], dtype=np.intp)
+    speed = views.speeds(sj, np.array([sp[0] for sp in spans], dtype=np.intp),
+                         np.array([sp[1] for sp in spans], dtype=np.intp))
+    first = {i: k for k, i in reversed(list(enumerate(owner)))}
     out: list[dict[str, Any]] = []
-    for (j, a, b), es in zip(gaps_, errors, strict=True):
+    for i, ((j, a, b), es) in enumerate(zip(gaps_, errors, strict=True)):
         src: str | None = "pseudo-gaps beside it"
         if es:
             # each pseudo-gap's error, rescaled by how much harder the gap looks than it
             # (the geometric mean of the two difficulty ratios: error taken as proportional)
-            ps = views.partners(j, a, b)
-            chord, speed = views.chord(ps, a, b), views.speed(j, a, b)
+            k = first[i]
             v: float | None = float(np.mean([
-                e * np.sqrt(_ratio(chord, views.chord(ps, pa, pb), _CHORD_FLOOR)
-                            * _ratio(speed, views.speed(j, pa, pb), _SPEED_FLOOR))
-                for pa, pb, e in es]))
+                e * np.sqrt(_ratio(chord[k], chord[k + 1 + q], _CHORD_FLOOR)
+                            * _ratio(speed[k], speed[k + 1 + q], _SPEED_FLOOR))
+                for q, (_pa, _pb, e) in enumerate(es)]))
         else:
             v = like(j, b - a)
             src = "similar gaps" if v is not None else None

@@ -50,9 +50,11 @@ class Report:
         seconds from the first frame of the recording, :data:`CLOCK`, as ``skelfix check``).
     filled
         Every run of samples written: ``{"joint", "start", "stop", ..., "method"}``, with
-        ``"expected_error_mm"`` (mean 3-D error, mm, the same method made on same-length pseudo-gaps
-        beside it; None when nothing comparable could be measured) and ``"expected_error_from"``
-        unless ``repair(expected_error=False)``.
+        ``"expected_error_mm"`` (mean 3-D error, mm, of what is written, constraint included: the
+        same method's error on same-length pseudo-gaps beside it, each rescaled by how much harder
+        the span looks than the pseudo-gap, :func:`skelfix.expected_error.expected_errors`; None when
+        nothing comparable could be measured) and ``"expected_error_from"`` unless
+        ``repair(expected_error=False)``.
     swapped_back
         Every run of frames where a left/right pair was exchanged back (``repair(swap_back=True)``
         with ``left_right_swap`` among the reasons): ``{"joint": "LEFT/RIGHT", "start", ...}``.
