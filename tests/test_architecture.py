@@ -30,8 +30,8 @@ CORE = {"__init__", "_errors", "_registry", "skeleton", "skeletons", "motion", "
         "axes", "joint_rotations", "report", "gap_rule", "resample", "interop"}
 STAGES = {"detect", "filling", "constrain", "smoothing"}
 DRIVERS = {"bench", "stream", "batch", "fusion"}
-LEVEL = {**dict.fromkeys(CORE, 0), "io": 1, "tracks": 1, **dict.fromkeys(STAGES, 1), "pipeline": 2, "expected_error": 2, "views": 2,
-         **dict.fromkeys(DRIVERS, 3), "cli": 4, "__main__": 4}
+LEVEL = {**dict.fromkeys(CORE, 0), "io": 1, "tracks": 1, **dict.fromkeys(STAGES, 1), "pipeline": 2, "views": 2,
+         "expected_error": 2, **dict.fromkeys(DRIVERS, 3), "cli": 4, "__main__": 4}
 #: (importing module, imported module, name): allowed against the rules, with the reason
 EXCEPTIONS: set[tuple[str, str, str]] = set()
 

@@ -35,8 +35,8 @@ def test_the_constraint_sees_kept_tracker_values():
     pos = np.array(m.positions)
     pos[36:42, 2] = np.nan           # 6 frames of wrist lost: filled (a chord of the circle)
     m = m.replace(positions=pos, confidence=conf, op="cut", params={})
-    out, rep = repair(m, method="linear", max_gap_s=1.0, expected_error=False)
-    assert rep.totals["kept_unrepaired"] > 0 or np.asarray(out.unrepaired)[10:70, 1].all()
+    out, _ = repair(m, method="linear", max_gap_s=1.0, expected_error=False)
+    assert np.asarray(out.unrepaired)[10:70, 1].all() and not np.asarray(out.filled)[10:70, 1].any()
     x = np.asarray(out.positions)
     np.testing.assert_array_equal(x[10:70, 1], np.asarray(m.positions)[10:70, 1])  # kept as is
     length = np.linalg.norm(x[36:42, 2] - x[36:42, 1], axis=1)
