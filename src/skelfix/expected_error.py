@@ -1,0 +1,327 @@
+"""The expected error of every span :func:`skelfix.repair` fills: what it writes, constraint included.
+
+The fill method that filled the real gaps fills *pseudo-gaps* once more: same-joint, same-length
+stretches of observed data cut beside each gap (:func:`skelfix.filling.auto.pseudo_spans`), with
+the real gaps missing as they were. The same bone-length constraint stage the repair runs is
+applied to those fills, with the length statistics the repair measured on the take
+(:func:`skelfix.constrain.length_stats`, passed in, not measured twice), and the 3-D error of each
+pseudo-gap against the hidden samples is one measurement of what the method does to this joint,
+for this length, in this part of the take.
+
+Pseudo-gaps are the same length and the same joint, but not the same motion: a gap in a fast kick
+is harder than the slow stretch beside it. Each pseudo-gap's error is therefore rescaled by how much
+harder the gap's span looks than the pseudo-gap's, measured on what is observed in both
+(:func:`span_difficulty`): the joints nearest to the gap's joint in the skeleton that are observed
+throughout the gap (how far their motion departs from the straight line between the span's edges),
+and the gap's joint itself at the span's edges (its speed there). The error is taken as
+proportional to the difficulty, and the difficulty ratio as the geometric mean of those two ratios,
+each an imperfect view of the same thing; nothing is fitted. The gap's expected error is the mean
+of its rescaled pseudo-gap errors.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._errors import check_param
+from .constrain import LengthStats, bone_lengths
+from .filling.auto import pseudo_spans
+from .motion import Motion
+
+__all__ = ["expected_errors", "pseudo_gap_errors", "span_difficulty", "PER_SIDE"]
+
+#: pseudo-gaps cut on each side of a gap (``k * (length + MARGIN)`` frames away, ``k = 1 ..``)
+PER_SIDE = 1
+#: floors of the two difficulty measures (m, m/s): below the noise of any tracker, they keep a
+#: still span from dividing by zero
+_CHORD_FLOOR = 1e-4
+_SPEED_FLOOR = 1e-2
+
+
+def pseudo_gap_errors(
+    masked: Motion,
+    wrote: NDArray[np.bool_],
+    method: Any,
+    /,
+    *,
+    constrain: bool = True,
+    lengths: NDArray[np.float64] | None = None,
+    stats: LengthStats | None = None,
+    per_side: int = PER_SIDE,
+) -> tuple[list[tuple[int, int, int]], list[list[tuple[int, int, float]]]]:
+    """The pseudo-gaps of every filled run and the error (m) ``method`` makes on each.
+
+    Returns ``(gaps, errors)``: ``gaps[i] = (joint, start, stop)`` one per run of ``wrote`` (joint
+    then time order) and ``errors[i]`` a list of ``(start, stop, error)`` of its measured
+    pseudo-gaps (mean 3-D distance to the hidden samples over the span, after the constraint when
+    ``constrain``). Pseudo-gaps of all gaps are filled in one call.
+    """
+    check_param("pseudo_gap_errors", "per_side", per_side,
+                isinstance(per_side, int) and not isinstance(per_side, bool) and per_side >= 1,
+                "an int >= 1")
+    pos = np.asarray(masked.positions)
+    n, nj = pos.shape[:2]
+    gaps_, spans, pseudo = pseudo_spans(~np.isnan(pos[..., 0]), np.asarray(wrote, dtype=bool),
+                                        per_side)
+    err_frame = np.full((n, nj), np.nan)
+    if pseudo.any():
+        # (memory: at most three take-sized arrays beside ``pos`` at any time, see docs/benchmarks.md)
+        hid = np.array(pos, copy=True)
+        hid[pseudo] = np.nan
+        est = np.asarray(method.fill_array(np.array(hid, copy=True), masked.time,
+                                           fillable=pseudo, skeleton=masked.skeleton),
+                         dtype=np.float64)
+        ok = pseudo & np.isfinite(est).all(axis=2)
+        if constrain and ok.any():
+            if not est.flags.writeable or not est.flags.owndata:
+                est = est.copy()
+            np.copyto(est, hid, where=~ok[..., None])
+            del hid
+            est.setflags(write=False)
+            tmp = masked.replace(positions=est, filled=np.asarray(masked.filled) | ok,
+                                 op="pseudo_fill", params={})
+            del est
+            est = np.asarray(bone_lengths(tmp, lengths=lengths, stats=stats).positions)
+            del tmp
+        err_frame[ok] = np.linalg.norm(est[ok] - pos[ok], axis=1)
+    # per joint, contiguous; cumulative count of unmeasured frames (a span is complete when 0)
+    err_t = np.ascontiguousarray(err_frame.T)
+    n_bad = np.zeros((nj, n + 1), dtype=np.int64)
+    np.cumsum(~np.isfinite(err_t), axis=1, out=n_bad[:, 1:])
+    errors: list[list[tuple[int, int, float]]] = []
+    for (j, _a, _b), mine in zip(gaps_, spans, strict=True):
+        es = []
+        for pa, pb in mine:
+            if n_bad[j, pb] == n_bad[j, pa]:
+                e = err_t[j, pa:pb]
+                es.append((pa, pb, float(e.sum() / e.size)))   # = e.mean()
+        errors.append(es)
+    return gaps_, errors
+
+
+class _Spans:
+    """Observed-data views of spans of one take (what :func:`span_difficulty` measures)."""
+
+    def __init__(self, positions: NDArray[np.float64], time: NDArray[np.float64],
+                 parents: Any) -> None:
+        self.pos = np.asarray(positions, dtype=np.float64)
+        self.t = np.asarray(time, dtype=np.float64)
+        n, nj = self.pos.shape[:2]
+        fin = np.isfinite(self.pos[..., 0])
+        self.csum = np.zeros((n + 1, nj), dtype=np.int64)
+        np.cumsum(fin, axis=0, out=self.csum[1:])
+        self.adj: list[list[int]] = [[] for _ in range(nj)]
+        for c, p in enumerate(parents):
+            if p >= 0:
+                self.adj[c].append(int(p))
+                self.adj[int(p)].append(c)
+        self._step: NDArray[np.float64] | None = None
+
+    def observed(self, u: int, lo: int, hi: int) -> bool:
+        """Joint ``u`` known in every frame ``lo .. hi`` (inclusive)."""
+        n = self.pos.shape[0]
+        return 0 <= lo and hi < n and int(self.csum[hi + 1, u] - self.csum[lo, u]) == hi + 1 - lo
+
+    def partners(self, j: int, a: int, b: int) -> list[int]:
+        """The joints nearest to ``j`` in the skeleton (fewest bones away) known throughout the
+        span ``a .. b-1`` and its edge frames ``a-1``, ``b``; the search does not pass through them."""
+        seen, frontier = {j}, [j]
+        out: list[int] = []
+        while frontier and not out:
+            nxt: list[int] = []
+            for u in frontier:
+                for v in self.adj[u]:
+                    if v in seen:
+                        continue
+                    seen.add(v)
+                    (out if self.observed(v, a - 1, b) else nxt).append(v)
+            frontier = nxt
+        return sorted(out)
+
+    def chords(self, spans: list[tuple[int, int, list[int]]]) -> NDArray[np.float64]:
+        """Per ``(a, b, joints)``: the mean distance of ``joints`` over ``a .. b-1`` from the
+        straight line between their positions at the edge frames ``a-1`` and ``b`` (NaN unless all
+        are known there). Batched by span length."""
+        out = np.full(len(spans), np.nan)
+        n = self.pos.shape[0]
+        # one row per (span, joint); a span's value is the mean over its joints' rows
+        item = np.array([i for i, (_a, _b, js) in enumerate(spans) for _ in js], dtype=np.intp)
+        if item.size == 0:
+            return out
+        lo = np.array([a - 1 for a, _b, js in spans for _ in js], dtype=np.intp)
+        hi = np.array([b for _a, b, js in spans for _ in js], dtype=np.intp)
+        joint = np.array([u for _a, _b, js in spans for u in js], dtype=np.intp)
+        inside = (lo >= 0) & (hi < n)
+        loc, hic = np.clip(lo, 0, n - 1), np.clip(hi, 0, n - 1)
+        known = inside & (self.csum[hic + 1, joint] - self.csum[loc, joint] == hic + 1 - loc)
+        val = np.full(item.size, np.nan)
+        for m in np.unique((hi - lo - 1)[known]):
+            sel = np.flatnonzero(known & (hi - lo - 1 == m))
+            fr = lo[sel, None] + np.arange(int(m) + 2)[None, :]          # (k, m + 2)
+            t = self.t[fr]
+            w = ((t[:, 1:-1] - t[:, :1]) / (t[:, -1:] - t[:, :1]))[..., None]
+            x = self.pos[fr, joint[sel, None]]                           # (k, m + 2, 3)
+            line = x[:, :1] * (1.0 - w) + x[:, -1:] * w
+            val[sel] = np.linalg.norm(x[:, 1:-1] - line, axis=2).mean(axis=1)
+        cnt = np.bincount(item, minlength=len(spans))
+        tot = np.bincount(item, weights=val, minlength=len(spans))   # NaN where any joint is
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = np.where(cnt > 0, tot / np.where(cnt > 0, cnt, 1), np.nan)
+        return out
+
+    def speeds(self, joint: NDArray[np.intp], a: NDArray[np.intp],
+               b: NDArray[np.intp]) -> NDArray[np.float64]:
+        """Per span, the mean speed of its joint over the known frame steps ``a-2 -> a-1`` and
+        ``b -> b+1`` just outside ``a .. b-1`` (NaN when neither is known)."""
+        if self._step is None:
+            d = np.linalg.norm(np.diff(self.pos, axis=0), axis=2)
+            self._step = d / np.diff(self.t)[:, None]          # NaN where an end is missing
+        n = self.pos.shape[0]
+        got = []
+        for i0 in (a - 2, b):
+            ok = (i0 >= 0) & (i0 + 1 < n)
+            got.append(np.where(ok, self._step[np.clip(i0, 0, max(n - 2, 0)), joint], np.nan))
+        both = np.stack(got)
+        fin = np.isfinite(both)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(fin.any(axis=0), np.where(fin, both, 0.0).sum(axis=0) / fin.sum(axis=0),
+                            np.nan)
+
+
+def span_difficulty(
+    positions: NDArray[np.float64],
+    time: NDArray[np.float64],
+    parents: Any,
+    joint: int,
+    start: int,
+    stop: int,
+    /,
+    partners: list[int] | None = None,
+) -> tuple[list[int], float, float]:
+    """How hard a span of one joint is to fill, from what is known around it.
+
+    Returns ``(partners, chord, speed)``: the joints nearest to ``joint`` in the skeleton known
+    throughout ``start - 1 .. stop`` (or the given ``partners``), their mean distance (m) from the
+    straight line between the span's edge frames over the span (NaN unless all are known there),
+    and the joint's own mean speed (m/s) over the frame steps just outside the span (NaN when
+    neither is known). :func:`expected_errors` rescales each pseudo-gap's error by the gap's
+    difficulty against the pseudo-gap's, measured with the gap's partners on both.
+    """
+    sp = _Spans(positions, time, parents)
+    ps = sp.partners(joint, start, stop) if partners is None else list(partners)
+    ix = np.array([joint], dtype=np.intp)
+    return (ps, float(sp.chords([(start, stop, ps)])[0]),
+            float(sp.speeds(ix, ix * 0 + start, ix * 0 + stop)[0]))
+
+
+def _ratio(gap: float, pseudo: float, floor: float) -> float:
+    if not (np.isfinite(gap) and np.isfinite(pseudo)):
+        return 1.0
+    return (gap + floor) / (pseudo + floor)
+
+
+def expected_errors(
+    masked: Motion,
+    wrote: NDArray[np.bool_],
+    method: Any,
+    /,
+    *,
+    constrain: bool = True,
+    lengths: NDArray[np.float64] | None = None,
+    stats: LengthStats | None = None,
+    per_side: int = PER_SIDE,
+) -> list[dict[str, Any]]:
+    """Expected error of every filled run, measured by filling pseudo-gaps cut beside it.
+
+    For each run of ``wrote`` (joint ``j``, frames ``a .. b-1``, ``m = b - a``) the same-length
+    spans shifted by ``k * (m + 4)`` frames before and after it (``k = 1 .. per_side``) are hidden
+    when they (and their two edge frames) are observed for that joint
+    (:func:`skelfix.filling.auto.pseudo_spans`). Because the shift depends only on the length,
+    joints that lost the same frames (a limb chain) get pseudo-gaps that hide the same frames too.
+    All pseudo-gaps are filled with ``method`` in one call (the real gaps stay missing, as they
+    are during the real fill), the bone-length constraint is applied when ``constrain`` (with the
+    real pass's ``lengths`` and ``stats``), and the mean 3-D distance to the hidden truth over
+    each pseudo-gap is its error (:func:`pseudo_gap_errors`). The run's expected error is the mean
+    of its pseudo-gaps' errors, each multiplied by ``sqrt(chord ratio * speed ratio)`` of the gap
+    against that pseudo-gap (:func:`span_difficulty`, measured on ``masked``; a ratio that cannot
+    be measured counts as 1).
+
+    Parameters
+    ----------
+    masked
+        The motion the fill saw (NaN where masked or missing).
+    wrote
+        ``(n_frames, n_joints)`` samples the real fill wrote.
+    method
+        The :class:`~skelfix.filling.FillMethod` instance used.
+    constrain
+        Apply :func:`skelfix.constrain.bone_lengths` to the pseudo-gap fills as :func:`repair` does.
+    lengths
+        Calibrated bone lengths for the constraint (default: from ``masked``'s observed samples).
+    stats
+        Bone-length statistics for the constraint (:func:`skelfix.constrain.length_stats`;
+        default: measured on the pseudo-gap fill).
+    per_side
+        Pseudo-gaps on each side of a gap (default :data:`PER_SIDE`).
+
+    Returns
+    -------
+    list of dict
+        One per filled run, in joint then time order: ``{"joint" (index), "start", "stop",
+        "expected_error_mm", "expected_error_from", "n_pseudo_gaps"}``. ``expected_error_from`` is
+        ``"pseudo-gaps beside it"`` (its own pseudo-gaps), ``"similar gaps"`` (no room beside it:
+        the median over pseudo-gaps of the same joint with 0.5-2x its length, else of any
+        joint) or ``None`` with ``expected_error_mm`` None when nothing comparable was measured.
+    """
+    gaps_, errors = pseudo_gap_errors(masked, wrote, method, constrain=constrain, lengths=lengths,
+                                      stats=stats, per_side=per_side)
+    measured = [(j, pb - pa, e) for (j, _a, _b), es in zip(gaps_, errors, strict=True)
+                for pa, pb, e in es]
+    views = _Spans(masked.positions, masked.time, masked.skeleton.parents)
+    mj = np.array([t[0] for t in measured], dtype=np.int64)
+    ml = np.array([t[1] for t in measured], dtype=np.int64)
+    me = np.array([t[2] for t in measured], dtype=np.float64)
+    similar: dict[tuple[int, int], float | None] = {}
+
+    def like(j: int, m: int) -> float | None:
+        if (j, m) not in similar:
+            near = (ml >= 0.5 * m) & (ml <= 2 * m)
+            mine = near & (mj == j)
+            sel = mine if mine.any() else near
+            similar[(j, m)] = float(np.median(me[sel])) if sel.any() else None
+        return similar[(j, m)]
+
+    # the difficulty of every gap and of each of its pseudo-gaps, measured with the gap's partners
+    spans: list[tuple[int, int, list[int]]] = []
+    owner: list[int] = []
+    for i, ((j, a, b), es) in enumerate(zip(gaps_, errors, strict=True)):
+        if es:
+            ps = views.partners(j, a, b)
+            spans += [(a, b, ps)] + [(pa, pb, ps) for pa, pb, _e in es]
+            owner += [i] * (1 + len(es))
+    chord = views.chords(spans)
+    sj = np.array([gaps_[i][0] for i in owner], dtype=np.intp)
+    speed = views.speeds(sj, np.array([sp[0] for sp in spans], dtype=np.intp),
+                         np.array([sp[1] for sp in spans], dtype=np.intp))
+    first = {i: k for k, i in reversed(list(enumerate(owner)))}
+    out: list[dict[str, Any]] = []
+    for i, ((j, a, b), es) in enumerate(zip(gaps_, errors, strict=True)):
+        src: str | None = "pseudo-gaps beside it"
+        if es:
+            # each pseudo-gap's error, rescaled by how much harder the gap looks than it
+            # (the geometric mean of the two difficulty ratios: error taken as proportional)
+            k = first[i]
+            v: float | None = float(np.mean([
+                e * np.sqrt(_ratio(chord[k], chord[k + 1 + q], _CHORD_FLOOR)
+                            * _ratio(speed[k], speed[k + 1 + q], _SPEED_FLOOR))
+                for q, (_pa, _pb, e) in enumerate(es)]))
+        else:
+            v = like(j, b - a)
+            src = "similar gaps" if v is not None else None
+        out.append({"joint": j, "start": a, "stop": b,
+                    "expected_error_mm": None if v is None else round(1000.0 * v, 2),
+                    "expected_error_from": src, "n_pseudo_gaps": len(es)})
+    return out
