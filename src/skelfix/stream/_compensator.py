@@ -44,6 +44,8 @@ from ..filling import get_method
 from ..gap_rule import check_max_gap_s, fillable_mask
 from ..motion import OBSERVED_MIN
 from ..skeleton import Skeleton
+from ._local import LOCAL_METHODS
+from ._local import fill_row as fill_row_local
 
 __all__ = ["Compensator", "StreamFrame"]
 
@@ -391,6 +393,10 @@ class Compensator:
         self.history = int(history)
         self.method = get_method(method, **params)
         self._per_joint = self.method.name in _PER_JOINT_METHODS
+        # the registered linear / pchip (not a subclass with other behaviour): frame e's row of the
+        # window fill is computed locally (stream._local) instead of calling fill_array
+        self._local = (self.method.name if self.method.name in LOCAL_METHODS
+                       and type(self.method) is type(get_method(self.method.name)) else None)
         self.max_gap_s = None if max_gap_s is None else float(max_gap_s)
         self.min_confidence = None if min_confidence is None else float(min_confidence)
         self.damping_s = None if damping_s is None else float(damping_s)
@@ -627,7 +633,18 @@ class Compensator:
             idx, k = self._window(s, e, last)
             ow = s.obs[idx]
             cand = missing & ow[:k].any(axis=0) & ow[k + 1:].any(axis=0)
-            if cand.any():
+            if cand.any() and self._local is not None:
+                # linear / pchip: frame e's value of the window fill, from the few samples it
+                # depends on (stream._local; equal to fill_array on the window)
+                fill_row = fill_row_local(self._local, s.pos[idx], ow, s.time[idx], k,
+                                          np.flatnonzero(cand), self.max_gap_s)
+                if np.isfinite(fill_row[:, 0]).any():
+                    self.stats["fill_calls"] += 1
+                    after = ow[k + 1:]
+                    ret_in = np.where(after.any(axis=0), after.argmax(axis=0) + 1, -1)
+                else:
+                    fill_row = None
+            elif cand.any():
                 pw = s.pos[idx]
                 tw = s.time[idx]
                 if self._per_joint:
@@ -651,7 +668,12 @@ class Compensator:
         # joints whose post-return blend is running: observed now, offset fading out
         blending = s.blend_left > 0
         # resolve joints parents-first so extrapolated children hang from repaired parents
-        todo = missing | s.ex_active | blending | (s.ramp_first >= 0)
+        # a missing joint neither filled nor extrapolating can only start an extrapolation if it
+        # was known in the last emitted frame: the others (a hand never tracked) are skipped here
+        startable = np.isfinite(s.out_pos[(s.out_head - 1) % _OUT_KEEP, :, 0])
+        if fill_row is not None:
+            startable |= np.isfinite(fill_row[:, 0])
+        todo = (missing & startable) | s.ex_active | blending | (s.ramp_first >= 0)
         for j in self._order[todo[self._order]].tolist():
             if obs_e[j]:
                 if s.ex_active[j]:
