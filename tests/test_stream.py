@@ -362,7 +362,7 @@ def test_run_causal_keeps_frames_and_records_history():
     ({"history": 1}, "'history' parameter of Compensator must be an int >= 2"),
     ({"max_gap_s": 0}, "'max_gap_s' parameter"),
     ({"min_confidence": 2}, "'min_confidence' parameter"),
-    ({"model": "kalman"}, "'model' parameter of Compensator must be 'bone', 'position' or 'mixed'"),
+    ({"model": "kalman"}, "'model' parameter of Compensator must be 'bone', 'position', 'mixed', 'prior'"),
     ({"fit_frames": 1}, "'fit_frames' parameter"),
     ({"handover_s": 0}, "'handover_s' parameter"),
     ({"method": "nope"}, "'method' parameter of fill must be one of"),

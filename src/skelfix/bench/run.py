@@ -148,6 +148,7 @@ def run_benchmark(
     blas_threads: int | None = 1,
     progress: Progress | None = None,
     constrain_targets: str = "edges",
+    causal_options: Mapping[str, Any] | None = None,
 ) -> BenchmarkResult:
     """Run the evaluation protocol of ``BENCHMARK.md``.
 
@@ -193,6 +194,9 @@ def run_benchmark(
         with ``lookahead > 0``: all.
     lookahead
         Frames of look-ahead ``K`` of the stream compensator in causal mode (0 = purely causal).
+    causal_options
+        Other :class:`skelfix.stream.Compensator` options in causal mode (e.g. ``{"model":
+        "prior"}``); ``meta["causal_options"]`` records them.
     holdout_of
         ``"prior"``: score only recordings of subjects the shipped learned prior was never trained
         or validated on (:func:`skelfix.filling.prior.training_subjects`; ``docs/prior.md``).
@@ -312,7 +316,8 @@ def run_benchmark(
             else:
                 stack.enter_context(threadpool_limits(limits=blas_threads))
         scores, errors = _loop(cases, by_id, meths, modes, context_s, detectors, stream_run, lengths,
-                               causal, lookahead, progress, constrain_targets)
+                               causal, lookahead, progress, constrain_targets,
+                               dict(causal_options or {}))
     records = _records(scores, errors, cases, by_id)
     meta = {
         "skelfix_version": __version__,
@@ -325,6 +330,7 @@ def run_benchmark(
                      "masks": str(masks) if masks is not None else None,
                      "blas_threads": blas_threads,
                      "causal_methods": sorted(causal) if "causal" in modes else [],
+                     "causal_options": dict(causal_options or {}),
                      "lookahead": lookahead, "constrain_targets": constrain_targets},
         "modes_skipped": skipped_modes,
         "data": [{"sequence": s.id, "group": s.group, "frames": s.truth.n_frames,
@@ -344,7 +350,8 @@ _Key = tuple[str, str, str, int, str]
 def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMethod],
           modes: Seq[str], context_s: float, detectors: Mapping[str, Any], stream_run: Any,
           lengths: Mapping[str, Any], causal: set[str], lookahead: int, progress: Progress | None,
-          targets: str = "edges") -> tuple[dict[_Key, list[GapScore]], dict[_Key, str]]:
+          targets: str = "edges", causal_options: Mapping[str, Any] | None = None,
+          ) -> tuple[dict[_Key, list[GapScore]], dict[_Key, str]]:
     scores: dict[_Key, list[GapScore]] = {}
     errors: dict[tuple[str, str, str, int, str], str] = {}
     runs = [(m, md) for m in meths for md in modes if md == "two-sided" or m.name in causal]
@@ -380,7 +387,8 @@ def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMet
                     out = fill(m_in, method=meth, max_gap_s=None)
                 else:
                     assert stream_run is not None
-                    out = stream_run(m_in, lookahead=lookahead, method=meth, max_gap_s=None)
+                    out = stream_run(m_in, lookahead=lookahead, method=meth, max_gap_s=None,
+                                     **(causal_options or {}))
             except Exception as e:  # a method that crashes is reported, not fatal
                 errors[key] = f"{type(e).__name__}: {e}"[:300]
                 if progress is not None:

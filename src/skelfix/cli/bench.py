@@ -47,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "stream compensator only extrapolates; all methods at look-ahead > 0)")
     p.add_argument("--lookahead", type=int, default=0, metavar="K",
                    help="look-ahead frames of the stream compensator in causal mode (default 0)")
+    p.add_argument("--causal-model", default=None, metavar="MODEL",
+                   help="the stream compensator's extrapolation model in causal mode: pose (its "
+                        "default), prior, mixed, bone or position")
     p.add_argument("--holdout-of", choices=["prior"], metavar="MODEL",
                    help="score only subjects MODEL ('prior') was never trained on")
     p.add_argument("--groups", type=_csv(str), metavar="G,G", help="only these groups")
@@ -99,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
                   save_masks=args.save_masks, quick=args.quick, context_s=args.context_s,
                   sequences_per_group=args.sequences_per_group, groups=args.groups,
                   causal_methods=args.causal_methods, lookahead=args.lookahead,
+                  causal_options=None if args.causal_model is None else {"model": args.causal_model},
                   holdout_of=args.holdout_of,
                   progress=update, constrain_targets=args.constrain_targets)
     if bar is not None:

@@ -46,10 +46,11 @@ from ..motion import OBSERVED_MIN
 from ..skeleton import Skeleton
 from ._local import LOCAL_METHODS
 from ._local import fill_row as fill_row_local
+from ._window_model import mirrored_fill_row
 
 __all__ = ["Compensator", "StreamFrame"]
 
-_MODELS = ("pose", "mixed", "bone", "position")
+_MODELS = ("pose", "prior", "mixed", "bone", "position")
 
 # the most emitted frames each body keeps for the dynamic model's fit
 _OUT_KEEP = 9
@@ -199,6 +200,8 @@ class _Body:
         self.px_off = np.zeros((j, 3))
         self.px_lo = np.zeros((j, 3))              # range of the offset in the training frames
         self.px_hi = np.zeros((j, 3))
+        # model="prior": the prior's estimate of the lost joints in the frame being emitted
+        self.pr_row: NDArray[np.float64] | None = None
         # online jump test (max_speed_mps): each joint's last accepted observed sample
         self.acc_pos = np.full((j, 3), np.nan)
         self.acc_t = np.full(j, np.nan)
@@ -263,9 +266,10 @@ class Compensator:
         None: undamped, the paper's ``θ0 + ωt + ½αt²``.
     fit_frames
         Emitted frames (newest included) the dynamic model's velocity and acceleration are fitted
-        over when an extrapolation starts (2..9).
+        over when an extrapolation starts (2..9; default 3: on the bench's gaps a short fit
+        followed the motion at the start of a gap better than 8 frames, docs/streaming.md).
     acceleration
-        Fit the angular acceleration too (needs at least 5 frames); False: velocity only.
+        Fit the angular acceleration too (needs ``fit_frames`` >= 5); False: velocity only.
     model
         The model of a lost joint: ``"bone"`` (its bone turns on about the repaired parent at the
         learned length), ``"position"`` (its own position moves on with its velocity),
@@ -341,7 +345,7 @@ class Compensator:
         history: int = 60,
         min_confidence: float | None = OBSERVED_MIN,
         damping_s: float | None = 0.1,
-        fit_frames: int = 8,
+        fit_frames: int = 3,
         acceleration: bool = False,
         model: str = "pose",
         handover_s: float = 0.15,
@@ -373,7 +377,7 @@ class Compensator:
                     and not isinstance(fit_frames, bool) and 2 <= fit_frames <= _OUT_KEEP,
                     f"an int in 2..{_OUT_KEEP}")
         check_param(fn, "model", model, model in _MODELS,
-                    "'bone', 'position' or 'mixed', or 'pose' (the default)")
+                    "'bone', 'position', 'mixed', 'prior', or 'pose' (the default)")
         check_param(fn, "handover_s", handover_s,
                     isinstance(handover_s, (int, float)) and handover_s > 0, "a float > 0")
         check_param(fn, "leave_after_s", leave_after_s,
@@ -406,7 +410,10 @@ class Compensator:
         self.relative = bool(relative)
         self.model = model
         self._pose = model == "pose"
-        self._mixed = model in ("mixed", "pose")
+        self._mixed = model in ("mixed", "pose", "prior")
+        # model="prior": the registered learned prior, asked through the fill contract on the
+        # mirrored buffer (stream._window_model)
+        self._prior = get_method("prior") if model == "prior" else None
         self.handover_s = float(handover_s)
         self.leave_after_s = float(leave_after_s)
         nj = skeleton.n_joints
@@ -674,6 +681,17 @@ class Compensator:
         if fill_row is not None:
             startable |= np.isfinite(fill_row[:, 0])
         todo = (missing & startable) | s.ex_active | blending | (s.ramp_first >= 0)
+        s.pr_row = None
+        if self._prior is not None:
+            want = missing & startable
+            if fill_row is not None:
+                want &= ~np.isfinite(fill_row[:, 0])
+            want |= s.ex_active            # (a joint that returns now: the blend's start)
+            if want.any():
+                lo = max(0, e - self.history, s.n_in - s.cap)
+                widx = np.arange(lo, e + 1) % s.cap
+                s.pr_row = mirrored_fill_row(self._prior, s.pos[widx], s.time[widx], want,
+                                             self.skeleton)
         for j in self._order[todo[self._order]].tolist():
             if obs_e[j]:
                 if s.ex_active[j]:
@@ -886,6 +904,11 @@ class Compensator:
             d = self.damping_s
             g = d * (1.0 - math.exp(-tau / d))       # integral of exp(-s/d)
             h = d * (tau - g)                        # double integral of exp(-s/d)
+        pr = s.pr_row
+        if pr is not None and math.isfinite(pr[j, 0]):
+            # the joint's own velocity first, handing over to the learned prior's estimate
+            wb = 1.0 - math.exp(-tau / self.handover_s)
+            return wb * pr[j] + (1.0 - wb) * (s.ex_qbase[j] + s.ex_qvel[j] * g)
         if s.px_on[j]:
             pe = self._pose_at(s, j, pos)
             if pe is not None:
