@@ -196,7 +196,7 @@ def run_benchmark(
         Frames of look-ahead ``K`` of the stream compensator in causal mode (0 = purely causal).
     causal_options
         Other :class:`skelfix.stream.Compensator` options in causal mode (e.g. ``{"model":
-        "prior"}``); ``meta["causal_options"]`` records them.
+        "prior"}``); ``meta["settings"]["causal_options"]`` records them.
     holdout_of
         ``"prior"``: score only recordings of subjects the shipped learned prior was never trained
         or validated on (:func:`skelfix.filling.prior.training_subjects`; ``docs/prior.md``).

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import cho_factor, cho_solve
 
 from .._errors import DataError, check_param
 from ..filling import get_method
@@ -414,6 +415,8 @@ class Compensator:
         # model="prior": the registered learned prior, asked through the fill contract on the
         # mirrored buffer (stream._window_model)
         self._prior = get_method("prior") if model == "prior" else None
+        # what the pose models started in the frame being emitted share (see _start_pose)
+        self._pose_cache: dict[Any, Any] = {}
         self.handover_s = float(handover_s)
         self.leave_after_s = float(leave_after_s)
         nj = skeleton.n_joints
@@ -582,6 +585,20 @@ class Compensator:
             self.stats["fast"] += 1
             z = np.zeros(nj, dtype=bool)
             return StreamFrame(body, e, t, pos, z, z.copy(), conf, z.copy())
+        if not s.blend_left.any() and not s.ex_active.any() and not s.obs[:, ~obs_e].any():
+            # every missing joint of frame e is unseen in the whole buffer (a hand the tracker
+            # never found): nothing can fill or extrapolate it, so the slow path would only pass
+            # the frame through (the same result, without its per-joint work)
+            pos = s.pos[i].copy()
+            self._push_out(s, pos, t)
+            z = np.zeros(nj, dtype=bool)
+            unrep = z.copy()
+            if not self.drop_unrepaired:
+                unrep = np.isnan(pos[:, 0]) & ~np.isnan(s.raw[i, :, 0])
+                if unrep.any():
+                    pos[unrep] = s.raw[i, unrep]
+                    self.stats["unrepaired"] += int(unrep.sum())
+            return StreamFrame(body, e, t, pos, z, z.copy(), conf, unrep)
         return self._emit_slow(body, s, e, last, t, conf)
 
     def _reject_jumps(self, s: _Body, e: int, last: int) -> None:
@@ -630,6 +647,7 @@ class Compensator:
         i = e % s.cap
         obs_e = s.obs[i].copy()
         pos = s.pos[i].copy()
+        self._pose_cache = {}
         nj = pos.shape[0]
         filled = np.zeros(nj, dtype=bool)
         extrap = np.zeros(nj, dtype=bool)
@@ -687,6 +705,8 @@ class Compensator:
             if fill_row is not None:
                 want &= ~np.isfinite(fill_row[:, 0])
             want |= s.ex_active            # (a joint that returns now: the blend's start)
+            if self.max_gap_s is not None:   # not past the limit, where nothing is extrapolated
+                want &= ~s.ex_active | (t - s.ex_t0 <= self.max_gap_s + 1e-9)
             if want.any():
                 lo = max(0, e - self.history, s.n_in - s.cap)
                 widx = np.arange(lo, e + 1) % s.cap
@@ -835,12 +855,18 @@ class Compensator:
         ``_POSE_CLAMP`` of it on each side), and the model's miss at the last emitted frame is
         kept as a constant offset, so the estimate starts where the joint was.
         """
-        idx, _ = self._window(s, e, last)
-        ow = s.obs[idx]
+        # joints lost in the same frame (a limb chain) share the features (the joints observed
+        # now: a lost joint is never one) and usually the anchor and training frames, so the
+        # window's feature matrix and the factorised Gram matrix are kept for the frame
+        cache = self._pose_cache
         prev = s.out_pos[r_last]
-        feat = obs_e & np.isfinite(prev[:, 0])
-        feat[j] = False
-        rows = np.flatnonzero(ow[:, j] & ow[:, feat].all(axis=1))
+        if "feat" not in cache:
+            idx, _ = self._window(s, e, last)
+            ow = s.obs[idx]
+            feat = obs_e & np.isfinite(prev[:, 0])
+            cache["feat"] = (idx, ow, feat, ow[:, feat].all(axis=1))
+        idx, ow, feat, feat_rows = cache["feat"]
+        rows = np.flatnonzero(ow[:, j] & feat_rows)
         if rows.size < _POSE_MIN_ROWS or feat.sum() < 3:
             return
         a = int(self._parents[j])
@@ -848,15 +874,21 @@ class Compensator:
             a = int(self._parents[a])
         if a < 0:
             a = int(np.flatnonzero(feat)[0])
-        pw = s.pos[idx[rows]]
-        x = (pw[:, feat] - pw[:, a:a + 1]).reshape(rows.size, -1)
+        key = (a, rows.tobytes())
+        hit = cache.get(key)
+        if hit is None:
+            pw = s.pos[idx[rows]]
+            x = (pw[:, feat] - pw[:, a:a + 1]).reshape(rows.size, -1)
+            xm = x.mean(axis=0)
+            xc = x - xm
+            k = xc @ xc.T
+            lam = _POSE_RIDGE * float(np.trace(k)) / rows.size + 1e-12
+            k[np.diag_indices_from(k)] += lam
+            hit = cache[key] = (pw, xm, xc, cho_factor(k, lower=True, check_finite=False))
+        pw, xm, xc, cf = hit
         y = pw[:, j] - pw[:, a]
-        xm, ym = x.mean(axis=0), y.mean(axis=0)
-        xc = x - xm
-        k = xc @ xc.T
-        lam = _POSE_RIDGE * float(np.trace(k)) / rows.size + 1e-12
-        k[np.diag_indices_from(k)] += lam
-        w = xc.T @ np.linalg.solve(k, y - ym)
+        ym = y.mean(axis=0)
+        w = xc.T @ cho_solve(cf, y - ym, check_finite=False)
         m3 = w.shape[0]
         s.px_feat[j] = feat
         s.px_anchor[j] = a
