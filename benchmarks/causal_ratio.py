@@ -16,6 +16,8 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 
 def rows(path: str, method: str, mode: str) -> dict[tuple[str, str, int], dict]:
     recs = json.loads(Path(path).read_text())["records"]
@@ -57,8 +59,13 @@ def main() -> None:
             print(f"| {k[0]} | {k[1]} | {k[2]} | {off[k]['n_gaps']} | {o:.1f} | " + " | ".join(cells) + " |")
         else:
             print(f"{k[0]:10s} {k[1]:6s} {k[2]:3d} {off[k]['n_gaps']:4d} {o:8.1f}  " + "  ".join(cells))
-    for n, w, f in zip(names, worst, fails, strict=True):
-        print(f"{n}: worst ratio {w:.2f}, rows above {args.limit}: {f} of {len(keys)}")
+    gaps = sorted({k[2] for k in keys})
+    for i, (n, w, f) in enumerate(zip(names, worst, fails, strict=True)):
+        rs = [ons[i][k]["med_mm"] / off[k]["med_mm"] for k in keys]
+        per_gap = ", ".join(f"{g}: {np.median([r for k, r in zip(keys, rs, strict=True) if k[2] == g]):.2f}"
+                            for g in gaps)
+        print(f"{n}: worst ratio {w:.2f}, rows above {args.limit}: {f} of {len(keys)}, median ratio "
+              f"{np.median(rs):.2f} (by gap {per_gap})")
 
 
 if __name__ == "__main__":

@@ -282,9 +282,13 @@ class Compensator:
         observed (ridge regression of its offset from its nearest observed ancestor on the
         other joints' offsets; docs/streaming.md). Where the pose model cannot be learned
         (fewer than 20 buffered frames with the joint and the others observed) or a joint it
-        reads is lost too, ``"pose"`` falls back to ``"mixed"``.
+        reads is lost too, ``"pose"`` falls back to ``"mixed"``. ``"prior"``: as ``"pose"``, but
+        handing over to the registered learned prior (``skelfix.filling.prior``, asked through
+        its ``fill_array`` on the buffered frames mirrored about the emitted one); slower, and
+        less accurate than ``"pose"`` on the bench (docs/streaming.md).
     handover_s
-        Time constant (s) of the hand-over of ``model="mixed"`` and ``"pose"`` (default 0.15).
+        Time constant (s) of the hand-over of ``model="mixed"``, ``"pose"`` and ``"prior"``
+        (default 0.15).
     relative
         Extrapolate a bone's motion relative to its parent bone (the parent bone's turn since the
         gap began, taken from the parent's repaired positions, is applied on top); False: in the
