@@ -38,16 +38,20 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import cho_factor, cho_solve
 
 from .._errors import DataError, check_param
 from ..filling import get_method
 from ..gap_rule import check_max_gap_s, fillable_mask
 from ..motion import OBSERVED_MIN
 from ..skeleton import Skeleton
+from ._local import LOCAL_METHODS
+from ._local import fill_row as fill_row_local
+from ._window_model import mirrored_fill_row
 
 __all__ = ["Compensator", "StreamFrame"]
 
-_MODELS = ("pose", "mixed", "bone", "position")
+_MODELS = ("pose", "prior", "mixed", "bone", "position")
 
 # the most emitted frames each body keeps for the dynamic model's fit
 _OUT_KEEP = 9
@@ -197,6 +201,8 @@ class _Body:
         self.px_off = np.zeros((j, 3))
         self.px_lo = np.zeros((j, 3))              # range of the offset in the training frames
         self.px_hi = np.zeros((j, 3))
+        # model="prior": the prior's estimate of the lost joints in the frame being emitted
+        self.pr_row: NDArray[np.float64] | None = None
         # online jump test (max_speed_mps): each joint's last accepted observed sample
         self.acc_pos = np.full((j, 3), np.nan)
         self.acc_t = np.full(j, np.nan)
@@ -261,9 +267,10 @@ class Compensator:
         None: undamped, the paper's ``θ0 + ωt + ½αt²``.
     fit_frames
         Emitted frames (newest included) the dynamic model's velocity and acceleration are fitted
-        over when an extrapolation starts (2..9).
+        over when an extrapolation starts (2..9; default 3: on the bench's gaps a short fit
+        followed the motion at the start of a gap better than 8 frames, docs/streaming.md).
     acceleration
-        Fit the angular acceleration too (needs at least 5 frames); False: velocity only.
+        Fit the angular acceleration too (needs ``fit_frames`` >= 5); False: velocity only.
     model
         The model of a lost joint: ``"bone"`` (its bone turns on about the repaired parent at the
         learned length), ``"position"`` (its own position moves on with its velocity),
@@ -275,9 +282,13 @@ class Compensator:
         observed (ridge regression of its offset from its nearest observed ancestor on the
         other joints' offsets; docs/streaming.md). Where the pose model cannot be learned
         (fewer than 20 buffered frames with the joint and the others observed) or a joint it
-        reads is lost too, ``"pose"`` falls back to ``"mixed"``.
+        reads is lost too, ``"pose"`` falls back to ``"mixed"``. ``"prior"``: as ``"pose"``, but
+        handing over to the registered learned prior (``skelfix.filling.prior``, asked through
+        its ``fill_array`` on the buffered frames mirrored about the emitted one); slower, and
+        less accurate than ``"pose"`` on the bench (docs/streaming.md).
     handover_s
-        Time constant (s) of the hand-over of ``model="mixed"`` and ``"pose"`` (default 0.15).
+        Time constant (s) of the hand-over of ``model="mixed"``, ``"pose"`` and ``"prior"``
+        (default 0.15).
     relative
         Extrapolate a bone's motion relative to its parent bone (the parent bone's turn since the
         gap began, taken from the parent's repaired positions, is applied on top); False: in the
@@ -339,7 +350,7 @@ class Compensator:
         history: int = 60,
         min_confidence: float | None = OBSERVED_MIN,
         damping_s: float | None = 0.1,
-        fit_frames: int = 8,
+        fit_frames: int = 3,
         acceleration: bool = False,
         model: str = "pose",
         handover_s: float = 0.15,
@@ -371,7 +382,7 @@ class Compensator:
                     and not isinstance(fit_frames, bool) and 2 <= fit_frames <= _OUT_KEEP,
                     f"an int in 2..{_OUT_KEEP}")
         check_param(fn, "model", model, model in _MODELS,
-                    "'bone', 'position' or 'mixed', or 'pose' (the default)")
+                    "'bone', 'position', 'mixed', 'prior', or 'pose' (the default)")
         check_param(fn, "handover_s", handover_s,
                     isinstance(handover_s, (int, float)) and handover_s > 0, "a float > 0")
         check_param(fn, "leave_after_s", leave_after_s,
@@ -391,6 +402,10 @@ class Compensator:
         self.history = int(history)
         self.method = get_method(method, **params)
         self._per_joint = self.method.name in _PER_JOINT_METHODS
+        # the registered linear / pchip (not a subclass with other behaviour): frame e's row of the
+        # window fill is computed locally (stream._local) instead of calling fill_array
+        self._local = (self.method.name if self.method.name in LOCAL_METHODS
+                       and type(self.method) is type(get_method(self.method.name)) else None)
         self.max_gap_s = None if max_gap_s is None else float(max_gap_s)
         self.min_confidence = None if min_confidence is None else float(min_confidence)
         self.damping_s = None if damping_s is None else float(damping_s)
@@ -400,7 +415,12 @@ class Compensator:
         self.relative = bool(relative)
         self.model = model
         self._pose = model == "pose"
-        self._mixed = model in ("mixed", "pose")
+        self._mixed = model in ("mixed", "pose", "prior")
+        # model="prior": the registered learned prior, asked through the fill contract on the
+        # mirrored buffer (stream._window_model)
+        self._prior = get_method("prior") if model == "prior" else None
+        # what the pose models started in the frame being emitted share (see _start_pose)
+        self._pose_cache: dict[Any, Any] = {}
         self.handover_s = float(handover_s)
         self.leave_after_s = float(leave_after_s)
         nj = skeleton.n_joints
@@ -569,6 +589,20 @@ class Compensator:
             self.stats["fast"] += 1
             z = np.zeros(nj, dtype=bool)
             return StreamFrame(body, e, t, pos, z, z.copy(), conf, z.copy())
+        if not s.blend_left.any() and not s.ex_active.any() and not s.obs[:, ~obs_e].any():
+            # every missing joint of frame e is unseen in the whole buffer (a hand the tracker
+            # never found): nothing can fill or extrapolate it, so the slow path would only pass
+            # the frame through (the same result, without its per-joint work)
+            pos = s.pos[i].copy()
+            self._push_out(s, pos, t)
+            z = np.zeros(nj, dtype=bool)
+            unrep = z.copy()
+            if not self.drop_unrepaired:
+                unrep = np.isnan(pos[:, 0]) & ~np.isnan(s.raw[i, :, 0])
+                if unrep.any():
+                    pos[unrep] = s.raw[i, unrep]
+                    self.stats["unrepaired"] += int(unrep.sum())
+            return StreamFrame(body, e, t, pos, z, z.copy(), conf, unrep)
         return self._emit_slow(body, s, e, last, t, conf)
 
     def _reject_jumps(self, s: _Body, e: int, last: int) -> None:
@@ -617,6 +651,7 @@ class Compensator:
         i = e % s.cap
         obs_e = s.obs[i].copy()
         pos = s.pos[i].copy()
+        self._pose_cache = {}
         nj = pos.shape[0]
         filled = np.zeros(nj, dtype=bool)
         extrap = np.zeros(nj, dtype=bool)
@@ -627,7 +662,18 @@ class Compensator:
             idx, k = self._window(s, e, last)
             ow = s.obs[idx]
             cand = missing & ow[:k].any(axis=0) & ow[k + 1:].any(axis=0)
-            if cand.any():
+            if cand.any() and self._local is not None:
+                # linear / pchip: frame e's value of the window fill, from the few samples it
+                # depends on (stream._local; equal to fill_array on the window)
+                fill_row = fill_row_local(self._local, s.pos[idx], ow, s.time[idx], k,
+                                          np.flatnonzero(cand), self.max_gap_s)
+                if np.isfinite(fill_row[:, 0]).any():
+                    self.stats["fill_calls"] += 1
+                    after = ow[k + 1:]
+                    ret_in = np.where(after.any(axis=0), after.argmax(axis=0) + 1, -1)
+                else:
+                    fill_row = None
+            elif cand.any():
                 pw = s.pos[idx]
                 tw = s.time[idx]
                 if self._per_joint:
@@ -651,7 +697,25 @@ class Compensator:
         # joints whose post-return blend is running: observed now, offset fading out
         blending = s.blend_left > 0
         # resolve joints parents-first so extrapolated children hang from repaired parents
-        todo = missing | s.ex_active | blending | (s.ramp_first >= 0)
+        # a missing joint neither filled nor extrapolating can only start an extrapolation if it
+        # was known in the last emitted frame: the others (a hand never tracked) are skipped here
+        startable = np.isfinite(s.out_pos[(s.out_head - 1) % _OUT_KEEP, :, 0])
+        if fill_row is not None:
+            startable |= np.isfinite(fill_row[:, 0])
+        todo = (missing & startable) | s.ex_active | blending | (s.ramp_first >= 0)
+        s.pr_row = None
+        if self._prior is not None:
+            want = missing & startable
+            if fill_row is not None:
+                want &= ~np.isfinite(fill_row[:, 0])
+            want |= s.ex_active            # (a joint that returns now: the blend's start)
+            if self.max_gap_s is not None:   # not past the limit, where nothing is extrapolated
+                want &= ~s.ex_active | (t - s.ex_t0 <= self.max_gap_s + 1e-9)
+            if want.any():
+                lo = max(0, e - self.history, s.n_in - s.cap)
+                widx = np.arange(lo, e + 1) % s.cap
+                s.pr_row = mirrored_fill_row(self._prior, s.pos[widx], s.time[widx], want,
+                                             self.skeleton)
         for j in self._order[todo[self._order]].tolist():
             if obs_e[j]:
                 if s.ex_active[j]:
@@ -795,12 +859,18 @@ class Compensator:
         ``_POSE_CLAMP`` of it on each side), and the model's miss at the last emitted frame is
         kept as a constant offset, so the estimate starts where the joint was.
         """
-        idx, _ = self._window(s, e, last)
-        ow = s.obs[idx]
+        # joints lost in the same frame (a limb chain) share the features (the joints observed
+        # now: a lost joint is never one) and usually the anchor and training frames, so the
+        # window's feature matrix and the factorised Gram matrix are kept for the frame
+        cache = self._pose_cache
         prev = s.out_pos[r_last]
-        feat = obs_e & np.isfinite(prev[:, 0])
-        feat[j] = False
-        rows = np.flatnonzero(ow[:, j] & ow[:, feat].all(axis=1))
+        if "feat" not in cache:
+            idx, _ = self._window(s, e, last)
+            ow = s.obs[idx]
+            feat = obs_e & np.isfinite(prev[:, 0])
+            cache["feat"] = (idx, ow, feat, ow[:, feat].all(axis=1))
+        idx, ow, feat, feat_rows = cache["feat"]
+        rows = np.flatnonzero(ow[:, j] & feat_rows)
         if rows.size < _POSE_MIN_ROWS or feat.sum() < 3:
             return
         a = int(self._parents[j])
@@ -808,15 +878,21 @@ class Compensator:
             a = int(self._parents[a])
         if a < 0:
             a = int(np.flatnonzero(feat)[0])
-        pw = s.pos[idx[rows]]
-        x = (pw[:, feat] - pw[:, a:a + 1]).reshape(rows.size, -1)
+        key = (a, rows.tobytes())
+        hit = cache.get(key)
+        if hit is None:
+            pw = s.pos[idx[rows]]
+            x = (pw[:, feat] - pw[:, a:a + 1]).reshape(rows.size, -1)
+            xm = x.mean(axis=0)
+            xc = x - xm
+            k = xc @ xc.T
+            lam = _POSE_RIDGE * float(np.trace(k)) / rows.size + 1e-12
+            k[np.diag_indices_from(k)] += lam
+            hit = cache[key] = (pw, xm, xc, cho_factor(k, lower=True, check_finite=False))
+        pw, xm, xc, cf = hit
         y = pw[:, j] - pw[:, a]
-        xm, ym = x.mean(axis=0), y.mean(axis=0)
-        xc = x - xm
-        k = xc @ xc.T
-        lam = _POSE_RIDGE * float(np.trace(k)) / rows.size + 1e-12
-        k[np.diag_indices_from(k)] += lam
-        w = xc.T @ np.linalg.solve(k, y - ym)
+        ym = y.mean(axis=0)
+        w = xc.T @ cho_solve(cf, y - ym, check_finite=False)
         m3 = w.shape[0]
         s.px_feat[j] = feat
         s.px_anchor[j] = a
@@ -864,6 +940,11 @@ class Compensator:
             d = self.damping_s
             g = d * (1.0 - math.exp(-tau / d))       # integral of exp(-s/d)
             h = d * (tau - g)                        # double integral of exp(-s/d)
+        pr = s.pr_row
+        if pr is not None and math.isfinite(pr[j, 0]):
+            # the joint's own velocity first, handing over to the learned prior's estimate
+            wb = 1.0 - math.exp(-tau / self.handover_s)
+            return wb * pr[j] + (1.0 - wb) * (s.ex_qbase[j] + s.ex_qvel[j] * g)
         if s.px_on[j]:
             pe = self._pose_at(s, j, pos)
             if pe is not None:
