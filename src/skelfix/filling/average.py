@@ -47,6 +47,9 @@ CANDIDATES: tuple[str, ...] = ("dsra", "pchip", "spline", "linear", "kalman", "p
                                "pattern", "prior")
 #: candidates run on the whole take in one call (cheap, and local by construction)
 _LOCAL = frozenset({"dsra", "linear", "pchip", "spline", "static", "dynamic"})
+#: a whole-take candidate whose windows would cover at least this share of the take is run once
+#: on the whole take instead (fewer calls, one pose model)
+_WHOLE_SHARE = 0.5
 #: candidates whose estimate meets the observed samples at both edges of a gap
 _EDGE_MATCHED = frozenset({"dsra", "linear", "pchip", "spline", "static", "dynamic", "kalman",
                            "pattern", "rigid", "gapfill_spline", "gapfill_pattern", "gapfill_rigid"})
@@ -93,6 +96,86 @@ def _chunks(rows: NDArray[np.bool_], ctx: int, chunk: int) -> list[tuple[int, in
     return out
 
 
+#: a candidate that cannot fill a pseudo-gap scores as this many times the best on it
+_FAIL_RATIO = 1e3
+
+
+def class_of(joint: NDArray[np.int64], length: NDArray[np.int64], /) -> NDArray[np.int64]:
+    """Each gap's class: its joint and its length band (1-2, 3-5, 6-11, 12-23, 24-47, 48+ frames),
+    numbered 0.. in order of first appearance-free ``np.unique`` order."""
+    band = np.clip(np.floor(np.log2(np.maximum(length, 1) / 1.5)), 0, 5).astype(np.int64)
+    return np.unique(joint * 6 + band, return_inverse=True)[1].astype(np.int64).reshape(-1)
+
+
+def probe_gaps(cls: NDArray[np.int64], has: NDArray[np.bool_], per_class: int, /) -> NDArray[np.bool_]:
+    """Up to ``per_class`` gaps of each class that have pseudo-gaps, spread evenly over the class's
+    gaps (in the given order: time order within a joint)."""
+    out = np.zeros(cls.size, dtype=bool)
+    for c in np.unique(cls).tolist():
+        idx = np.flatnonzero((cls == c) & has)
+        if idx.size:
+            pick = np.unique(np.round(np.linspace(0, idx.size - 1, min(per_class, idx.size))).astype(np.int64))
+            out[idx[pick]] = True
+    return out
+
+
+def _log_ratios(err: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``log(err / best of the gap)`` per gap and candidate; a candidate without an error on a gap
+    where another has one scores :data:`_FAIL_RATIO`; rows without any error are NaN."""
+    fin = np.isfinite(err)
+    best = np.min(np.where(fin, err, np.inf), axis=1, keepdims=True)
+    anyf = fin.any(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lr = np.log(np.maximum(np.where(fin, err, 1.0), 1e-12) / np.maximum(np.where(anyf, best, 1.0), 1e-12))
+    lr = np.where(fin, np.maximum(lr, 0.0), np.log(_FAIL_RATIO))
+    return np.where(anyf, lr, np.nan)
+
+
+def class_scores(err: NDArray[np.float64], cls: NDArray[np.int64], sel: NDArray[np.bool_],
+                 /) -> NDArray[np.float64]:
+    """``(n_classes, n_candidates)``: per class the geometric mean, over its ``sel`` gaps, of each
+    candidate's pseudo-gap error relative to the best candidate of that gap (1 = best on every
+    gap); NaN for a class without a scored gap. Scale-free, so a gap of fast motion does not
+    outweigh the others."""
+    lr = _log_ratios(err)
+    nc = err.shape[1]
+    ncls = int(cls.max()) + 1 if cls.size else 0
+    ok = sel & np.isfinite(lr).all(axis=1)
+    tot = np.zeros((ncls, nc))
+    cnt = np.zeros(ncls)
+    np.add.at(tot, cls[ok], lr[ok])
+    np.add.at(cnt, cls[ok], 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(cnt[:, None] > 0, np.exp(tot / np.maximum(cnt, 1.0)[:, None]), np.nan)
+
+
+def keep_best(scores: NDArray[np.float64], prune: float, keep: int, /) -> NDArray[np.bool_]:
+    """Per class (row) the candidates within ``prune`` times the best score, at most ``keep`` of
+    them (the best first); a class without scores keeps every candidate."""
+    fin = np.isfinite(scores)
+    s = np.where(fin, scores, np.inf)
+    best = s.min(axis=1, keepdims=True)
+    rank = np.argsort(np.argsort(s, axis=1, kind="stable"), axis=1, kind="stable")
+    alive = fin & (s <= prune * best) & (rank < keep)
+    alive[~fin.any(axis=1)] = True
+    return np.asarray(alive, dtype=bool)
+
+
+def pooled_scores(err: NDArray[np.float64], cls_score: NDArray[np.float64], n_own: NDArray[np.int64],
+                  pool: float, /) -> NDArray[np.float64]:
+    """Per gap and candidate the score the weights use: the geometric mean of the gap's own
+    relative pseudo-gap error (weight ``n_own``, its number of pseudo-gaps) and its class's score
+    (weight ``pool``); either alone where the other is missing."""
+    lr = _log_ratios(err)
+    lc = np.log(cls_score)
+    wo = np.where(np.isfinite(lr), n_own[:, None].astype(np.float64), 0.0)
+    wc = np.where(np.isfinite(lc), float(pool), 0.0)
+    tot = wo + wc
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = (wo * np.nan_to_num(lr) + wc * np.nan_to_num(lc)) / tot
+    return np.where(tot > 0, np.exp(v), np.nan)
+
+
 @register
 @dataclass(frozen=True, kw_only=True)
 class Average(FillMethod):
@@ -135,6 +218,9 @@ class Average(FillMethod):
     context_s: float = 2.0
     chunk_s: float = 10.0
     probe: int = 8
+    keep: int = 4
+    pool: float = 2.0
+    short_frames: int = 2
 
     def validate(self) -> None:
         c = self.candidates
@@ -152,6 +238,14 @@ class Average(FillMethod):
         check_param("average", "probe", self.probe,
                     isinstance(self.probe, int) and not isinstance(self.probe, bool)
                     and 1 <= self.probe <= 10**6, "an int in 1..1e6")
+        check_param("average", "keep", self.keep,
+                    isinstance(self.keep, int) and not isinstance(self.keep, bool) and self.keep >= 1,
+                    "an int >= 1")
+        check_param("average", "short_frames", self.short_frames,
+                    isinstance(self.short_frames, int) and not isinstance(self.short_frames, bool)
+                    and self.short_frames >= 0, "an int >= 0")
+        check_param("average", "pool", self.pool, _is_num(self.pool) and 0 <= self.pool <= 1e6,
+                    "a float in [0, 1e6]")
         check_param("average", "chunk_s", self.chunk_s,
                     _is_num(self.chunk_s) and 0 < self.chunk_s <= 1e6, "a float in (0, 1e6]")
 
@@ -180,7 +274,10 @@ class Average(FillMethod):
         ctx = max(1, int(round(self.context_s / dt)))
         chunk = max(1, int(round(self.chunk_s / dt)))
         rows = np.asarray(want.any(axis=1), dtype=bool)
-        for lo, hi, c0, c1 in _chunks(rows, ctx, chunk):
+        wins = _chunks(rows, ctx, chunk)
+        if sum(hi - lo for lo, hi, _, _ in wins) >= _WHOLE_SHARE * pos.shape[0]:
+            wins = [(0, pos.shape[0], 0, pos.shape[0])]   # the windows cover most of the take: one call
+        for lo, hi, c0, c1 in wins:
             sub_want = np.zeros((hi - lo, want.shape[1]), dtype=bool)
             sub_want[c0 - lo:c1 - lo] = want[c0:c1]
             if not sub_want.any():
@@ -215,43 +312,38 @@ class Average(FillMethod):
         hid = np.where(pmask[..., None], np.nan, pos)
         err = np.full((ng, nc), np.nan)
         gj = np.array([g[0] for g in gaps_], dtype=np.int64)
-        # each gap's rank among its joint's gaps (time order): the first `probe` are the probes
-        rank = np.zeros(ng, dtype=np.int64)
-        seen: dict[int, int] = {}
-        for i, j in enumerate(gj.tolist()):
-            rank[i] = seen.get(j, 0)
-            seen[j] = rank[i] + 1
-        probe = rank < self.probe
+        glen = np.array([g[2] - g[1] for g in gaps_], dtype=np.int64)
+        has = np.array([bool(s) for s in spans], dtype=bool)
+        cls = class_of(gj, glen)
+        probe = probe_gaps(cls, has, self.probe)
+
+        # gaps of at most `short_frames` frames: the local candidates only (the pose-space and donor
+        # methods cost per frame of context or per gap, and gain little on a frame or two)
+        allowed = (glen[:, None] > self.short_frames) | np.array([nm in _LOCAL for nm in names])[None, :]
 
         def score(k: int, sel: NDArray[np.bool_]) -> None:
+            sel = sel & has & allowed[:, k]
+            if not sel.any():
+                return
             want = np.zeros_like(pmask)
             for i in np.flatnonzero(sel):
                 for pa, pb in spans[i]:
                     want[pa:pb, gj[i]] = True
-            if not want.any():
-                return
             d = np.linalg.norm(self._call(names[k], hid, time, want, skeleton) - pos, axis=2)
             for i in np.flatnonzero(sel):
-                if spans[i]:
-                    es = [d[pa:pb, gj[i]] for pa, pb in spans[i]]
-                    if all(np.isfinite(e).all() for e in es):
-                        err[i, k] = float(np.mean([e.mean() for e in es]))
+                es = [d[pa:pb, gj[i]] for pa, pb in spans[i]]
+                if all(np.isfinite(e).all() for e in es):
+                    err[i, k] = float(np.mean([e.mean() for e in es]))
 
-        def best_of() -> NDArray[np.float64]:
-            return np.asarray(np.min(np.where(np.isfinite(err), err, np.inf), axis=1), dtype=np.float64)
-
-        for k in range(nc):                       # every candidate on the probe gaps
+        for k in range(nc):                       # every candidate on each class's probe gaps
             score(k, probe)
-        if (~probe).any():                        # later gaps: only candidates a probe kept
-            best = best_of()
-            close = np.isfinite(err) & (err <= self.prune * best[:, None])
-            for k in range(nc):
-                keep = np.ones(nj, dtype=bool)
-                for j in np.unique(gj[probe]).tolist():
-                    mine = probe & (gj == j) & np.isfinite(best)
-                    if mine.any():
-                        keep[j] = bool(close[mine, k].any())
-                score(k, ~probe & keep[gj])
+        # the candidates each class keeps: the best `keep` by the probes' pooled score
+        cscore = class_scores(err, cls, probe)
+        alive = keep_best(cscore, self.prune, self.keep)       # (n_classes, nc)
+        for k in range(nc):                       # the class's survivors on its other gaps
+            score(k, ~probe & alive[cls, k])
+        alive_g = alive[cls] & allowed
+        err = np.where(alive_g, err, np.nan)
         if self.per == "group":
             groups: dict[tuple[int, int], list[int]] = {}
             for i, (_j, a, b) in enumerate(gaps_):
@@ -260,34 +352,39 @@ class Average(FillMethod):
                 e = err[idx]
                 allf = np.isfinite(e).all(axis=0)
                 err[np.ix_(np.asarray(idx, dtype=np.int64), np.flatnonzero(allf))] = e[:, allf].mean(axis=0)
-        best = best_of()
+        cscore = class_scores(err, cls, np.ones(ng, dtype=bool))
+        sc = pooled_scores(err, cscore[cls], np.array([len(s) for s in spans]), self.pool)
+        sc = np.where(alive_g, sc, np.nan)
+        best = np.min(np.where(np.isfinite(sc), sc, np.inf), axis=1)
+        run = np.isfinite(sc) & (sc <= self.prune * best[:, None])
+        run[~np.isfinite(best), 0] = True         # a gap without any score takes the first candidate
         real = []
         for k in range(nc):                       # the real gaps where each stays in the running
             want = np.zeros_like(fillable)
-            for i, (j, a, b) in enumerate(gaps_):
-                e = err[i, k]
-                # a gap without any score takes the first candidate
-                if (np.isfinite(e) and e <= self.prune * best[i]) or (not np.isfinite(best[i]) and k == 0):
-                    want[a:b, j] = True
+            for i in np.flatnonzero(run[:, k]).tolist():
+                jj, aa, bb = gaps_[i]
+                want[aa:bb, jj] = True
             real.append(self._call(names[k], pos, time, want, skeleton))
+        matched = np.array([nm in _EDGE_MATCHED for nm in names])
         for i, (j, a, b) in enumerate(gaps_):
-            fin = np.array([np.isfinite(real[k][a:b, j]).all() for k in range(nc)])
-            e = err[i]
-            ok = fin & np.isfinite(e) & (e <= self.prune * np.min(np.where(fin & np.isfinite(e), e, np.inf)))
-            if not ok.any():
-                if fin.any():
-                    out[a:b, j] = real[int(np.flatnonzero(fin)[0])][a:b, j]
+            fin = run[i] & np.array([bool(np.isfinite(real[k][a:b, j]).all()) for k in range(nc)])
+            if not fin.any():
                 continue
-            e0 = max(float(np.min(e[ok])), 1e-12)
-            w = np.where(ok, (e0 / np.maximum(np.where(ok, e, 1.0), 1e-12)) ** self.power, 0.0)
+            s = sc[i]
+            ok = fin & np.isfinite(s)
+            if not ok.any():
+                out[a:b, j] = real[int(np.flatnonzero(fin)[0])][a:b, j]
+                continue
+            ok &= s <= self.prune * float(np.min(s[ok]))
+            s0 = max(float(np.min(s[ok])), 1e-12)
+            w = np.where(ok, (s0 / np.maximum(np.where(ok, s, 1.0), 1e-12)) ** self.power, 0.0)
             w /= w.sum()
-            comb = sum(w[k] * real[k][a:b, j] for k in np.flatnonzero(w > 0))
-            comb = np.asarray(comb, dtype=np.float64)
-            matched = np.array([names[k] in _EDGE_MATCHED for k in range(nc)])
+            ks = np.flatnonzero(w > 0)
+            est = np.stack([real[k][a:b, j] for k in ks])          # (k, m, 3)
+            comb = np.tensordot(w[ks], est, axes=1)
             if (w[~matched] > 0).any() and (w[matched] > 0).any():
-                wm = np.where(matched, w, 0.0)
-                wm /= wm.sum()
-                ref = np.asarray(sum(wm[k] * real[k][a:b, j] for k in np.flatnonzero(wm > 0)))
+                wm = np.where(matched, w, 0.0)[ks]
+                ref = np.tensordot(wm / wm.sum(), est, axes=1)
                 m = b - a
                 u = (np.arange(m) / (m - 1))[:, None] if m > 1 else np.zeros((1, 1))
                 comb = comb + (1 - u) * (ref[0] - comb[0]) + u * (ref[-1] - comb[-1])

@@ -31,18 +31,20 @@ __all__ = ["Kalman"]
 
 
 def _update(m: NDArray[np.float64], P: NDArray[np.float64], Wo: NDArray[np.float64],
-            xo: NDArray[np.float64], r: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            xo: NDArray[np.float64], r: float, G: NDArray[np.float64] | None = None
+            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The Kalman measurement update for ``x_o = Wo @ m[:k] + noise(r I)``, in k dimensions.
 
     The textbook form, ``K = P H^T (H P H^T + r I)^-1`` with ``H = [Wo, 0]``, solves a system as
     large as the number of observed coordinates (up to 96 per frame). Since
     ``Wo^T (Wo Pkk Wo^T + r I)^-1 = (r I + G Pkk)^-1 Wo^T`` with ``G = Wo^T Wo`` (multiply out
     ``(r I + G Pkk) Wo^T = Wo^T (r I + Wo Pkk Wo^T)``), the same update needs only a k x k solve
-    (k = the number of components, at most 12): the same result, several times faster.
+    (k = the number of components, at most 12): the same result, several times faster. ``G`` may
+    be passed when known (the frames where every coordinate is observed share one).
     """
     k = Wo.shape[1]
     Pk = P[:, :k]
-    G = Wo.T @ Wo
+    G = Wo.T @ Wo if G is None else G
     A = r * np.eye(k) + G @ P[:k, :k]
     y = xo - Wo @ m[:k]
     sol = np.linalg.solve(A, np.column_stack([Wo.T @ y, G @ P[:k, :]]))
@@ -144,19 +146,32 @@ class Kalman(FillMethod):
         m = np.zeros(d2)
         P = np.diag(np.concatenate([var[:k], var[:k] / dt**2]))
         obs = np.isfinite(x)
+        full: NDArray[np.bool_] = np.asarray(obs.all(axis=1), dtype=bool)
+        none: NDArray[np.bool_] = np.asarray(~obs.any(axis=1), dtype=bool)
+        G_full = W.T @ W
+        xc_all = x - mu
         ms, Ps, mp, Pp = np.zeros((n, d2)), np.zeros((n, d2, d2)), np.zeros((n, d2)), np.zeros((n, d2, d2))
+        FT = F.T
         for t in range(n):
             if t > 0:
-                m, P = F @ m, F @ P @ F.T + Q
+                m, P = F @ m, F @ P @ FT + Q
             mp[t], Pp[t] = m, P
-            o = obs[t]
-            if o.any():
-                m, P = _update(m, P, W[o], x[t, o] - mu[o], r)
+            if full[t]:
+                m, P = _update(m, P, W, xc_all[t], r, G_full)
+            elif not none[t]:
+                o = obs[t]
+                m, P = _update(m, P, W[o], xc_all[t, o], r)
             ms[t], Ps[t] = m, P
-        for t in range(n - 2, -1, -1):
-            C = np.linalg.solve(Pp[t + 1].T, (Ps[t] @ F.T).T).T
-            ms[t] = ms[t] + C @ (ms[t + 1] - mp[t + 1])
-            Ps[t] = Ps[t] + C @ (Ps[t + 1] - Pp[t + 1]) @ C.T
+        # RTS backward pass: the gains C_t = Ps_t F^T Pp_{t+1}^-1 do not depend on the smoothed
+        # values, so they are solved in batches; only the means are carried back (the smoothed
+        # covariances are not needed for the estimate)
+        step = 2048
+        for hi in range(n - 1, 0, -step):
+            lo = max(0, hi - step)
+            # C_t^T = Pp_{t+1}^-T (Ps_t F^T)^T, for t = lo .. hi-1
+            Ct = np.linalg.solve(np.swapaxes(Pp[lo + 1:hi + 1], 1, 2), np.swapaxes(Ps[lo:hi] @ FT, 1, 2))
+            for t in range(hi - 1, lo - 1, -1):
+                ms[t] = ms[t] + (ms[t + 1] - mp[t + 1]) @ Ct[t - lo]
         rec = (mu + ms[:, :k] @ W.T).reshape(n, cols.size, 3)
         est = np.full_like(positions, np.nan)
         est[:, cols] = rec

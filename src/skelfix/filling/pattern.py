@@ -44,18 +44,17 @@ def rank_donors(positions: NDArray[np.float64], time: NDArray[np.float64], g: Ga
     a, b = g.start - 1, g.stop
     if a < 0 or b >= n:
         return []
-    known = ~np.isnan(positions[..., 0])
-    cand = np.flatnonzero(known[a:b + 1].all(axis=0))
+    cand = np.flatnonzero(~np.isnan(positions[a:b + 1, :, 0]).any(axis=0))
     cand = cand[cand != g.joint]
     if cand.size == 0:
         return []
     lo = int(np.searchsorted(time, time[a] - context_s))
     hi = int(np.searchsorted(time, time[b] + context_s, side="right"))
-    win = slice(lo, hi)
-    tgt = positions[win, g.joint]
-    ok_t = known[win, g.joint]
-    d = np.linalg.norm(positions[win][:, cand] - tgt[:, None], axis=2)
-    ok = ok_t[:, None] & known[win][:, cand]
+    known = ~np.isnan(positions[lo:hi, :, 0])   # the window only: a long take is not rescanned per gap
+    tgt = positions[lo:hi, g.joint]
+    ok_t = known[:, g.joint]
+    d = np.linalg.norm(positions[lo:hi][:, cand] - tgt[:, None], axis=2)
+    ok = ok_t[:, None] & known[:, cand]
     cnt = ok.sum(axis=0)
     dd = np.where(ok, d, 0.0)
     mean = dd.sum(axis=0) / np.maximum(cnt, 1)
