@@ -197,3 +197,97 @@ def test_a_candidate_that_misses_the_edges_is_blended_into_them(monkeypatch):
     np.testing.assert_allclose(got[[0, -1]], lin[[0, -1]], atol=1e-12)
     off = np.linalg.norm(got - truth[60:80, 7], axis=1)
     assert 0.002 < off[10] < np.linalg.norm(lin[10] - truth[70, 7])   # pca's share pulls it in
+
+
+# -- the class-pooled scoring (avg-fast) -------------------------------------------------------
+
+from skelfix.filling.average import class_of, class_scores, keep_best, pooled_scores, probe_gaps  # noqa: E402
+
+
+def test_gap_classes_are_joint_and_length_band():
+    j = np.array([0, 0, 0, 0, 1, 0, 0])
+    m = np.array([1, 2, 3, 5, 3, 6, 60])
+    c = class_of(j, m)
+    assert c[0] == c[1] != c[2] == c[3]            # 1-2 and 3-5 frames are different bands
+    assert c[2] != c[4]                            # same band, other joint
+    assert len({c[5], c[6], c[2], c[0]}) == 4      # 6-11 and 48+ bands
+
+
+def test_probes_are_spread_over_each_class():
+    cls = np.array([0] * 10 + [1] * 2)
+    has = np.ones(12, dtype=bool)
+    has[0] = False                                  # no pseudo-gap: never a probe
+    p = probe_gaps(cls, has, 3)
+    assert np.flatnonzero(p).tolist() == [1, 5, 9, 10, 11]
+
+
+def test_class_score_pools_the_gaps_and_keep_best_picks_the_pooled_winner():
+    # candidate 0 wins two of three gaps of class 0 by 2x and loses one by 1.5x: pooled, it wins
+    err = np.array([[1.0, 2.0], [1.0, 2.0], [3.0, 2.0], [5.0, 1.0]])
+    cls = np.array([0, 0, 0, 1])
+    sc = class_scores(err, cls, np.ones(4, dtype=bool))
+    np.testing.assert_allclose(sc[0], [1.5 ** (1 / 3), 4 ** (1 / 3)])
+    np.testing.assert_allclose(sc[1], [5.0, 1.0])
+    alive = keep_best(sc, 1e6, 1)
+    assert alive.tolist() == [[True, False], [False, True]]
+    assert keep_best(sc, 1.2, 9).tolist() == [[True, False], [False, True]]   # pruned at 1.2x
+    assert keep_best(np.full((1, 3), np.nan), 3.0, 1).all()                    # nothing scored: all stay
+    # a candidate that could not fill a probe counts as far worse than the best there
+    err2 = np.array([[1.0, np.nan], [1.0, 1.1]])
+    assert keep_best(class_scores(err2, np.array([0, 0]), np.ones(2, dtype=bool)), 3.0, 9).tolist() == [
+        [True, False]]
+
+
+def test_pooled_score_mixes_the_gap_and_its_class_by_evidence():
+    err = np.array([[2.0, 1.0]])                    # the gap alone prefers candidate 1 by 2x
+    cs = np.array([[1.0, 4.0]])                     # its class prefers candidate 0 by 4x
+    own = pooled_scores(err, cs, np.array([2]), 0.0)
+    np.testing.assert_allclose(own, [[2.0, 1.0]])
+    cls_only = pooled_scores(err, cs, np.array([2]), 1e6)
+    np.testing.assert_allclose(cls_only, [[1.0, 4.0]], rtol=1e-5)
+    mixed = pooled_scores(err, cs, np.array([2]), 2.0)   # geometric mean, equal weights
+    np.testing.assert_allclose(mixed, [[np.sqrt(2.0), 2.0]])
+    # no own pseudo-gap: the class score alone
+    np.testing.assert_allclose(pooled_scores(np.full((1, 2), np.nan), cs, np.array([0]), 2.0), cs)
+
+
+def test_a_class_keeps_only_its_pooled_winner_on_its_later_gaps(monkeypatch):
+    # many gaps of one joint and length: after the probes only rigid (exact here) is run on them
+    sk, t, truth = _rigid_body(n=900)
+    spans = [(7, a, a + 5) for a in range(40, 860, 30)]
+    pos, fill = _gappy(truth, spans)
+    calls: list[tuple[str, int]] = []
+    orig = Average._call
+
+    def spy(self, name, p, tm, want, skel):
+        calls.append((name, int(want.sum())))
+        return orig(self, name, p, tm, want, skel)
+
+    monkeypatch.setattr(Average, "_call", spy)
+    got = get_method("average", candidates=("linear", "rigid"), keep=1, probe=3).fill_array(
+        pos.copy(), t, fillable=fill, skeleton=sk)
+    np.testing.assert_allclose(got[fill], truth[fill], atol=1e-8)
+    lin = [c for c in calls if c[0] == "linear"]
+    assert lin[0][1] == 3 * 2 * 5                   # the 3 probes' two pseudo-gaps each
+    assert all(w == 0 for _, w in lin[1:])           # then never again
+    assert [c for c in calls if c[0] == "rigid"][-1] == ("rigid", fill.sum())
+
+
+def test_gaps_of_a_frame_or_two_use_the_local_candidates_only(monkeypatch):
+    sk, t, truth = _rigid_body()
+    pos, fill = _gappy(truth, [(7, 60, 62), (9, 90, 100)])
+    calls: list[tuple[str, int]] = []
+    orig = Average._call
+
+    def spy(self, name, p, tm, want, skel):
+        calls.append((name, int(want[:, 7].sum())))
+        return orig(self, name, p, tm, want, skel)
+
+    monkeypatch.setattr(Average, "_call", spy)
+    get_method("average", candidates=("linear", "rigid")).fill_array(pos.copy(), t, fillable=fill, skeleton=sk)
+    assert all(w == 0 for nm, w in calls if nm == "rigid")
+    assert any(w > 0 for nm, w in calls if nm == "linear")
+    calls.clear()
+    get_method("average", candidates=("linear", "rigid"), short_frames=0).fill_array(
+        pos.copy(), t, fillable=fill, skeleton=sk)
+    assert any(w > 0 for nm, w in calls if nm == "rigid")
