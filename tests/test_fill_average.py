@@ -87,7 +87,7 @@ def test_a_clear_loser_is_pruned_and_not_run_on_the_gap(monkeypatch):
         pos.copy(), t, fillable=fill, skeleton=sk)
     np.testing.assert_allclose(got[fill], truth[fill], atol=1e-8)
     # each ran on the pseudo-gaps; only rigid then ran on the real gap
-    assert [c for c in calls if c[0] == "linear"][1] == ("linear", 0)
+    assert [c for c in calls if c[0] == "linear"] == [("linear", 30)]
     assert [c for c in calls if c[0] == "rigid"][1] == ("rigid", 15)
 
 
@@ -170,9 +170,14 @@ def test_probe_gaps_stop_a_loser_on_the_joints_later_gaps(monkeypatch):
     lin = [w for c, w in calls if c == "linear"]
     rig = [w for c, w in calls if c == "rigid"]
     # linear: scored on the two probe gaps' pseudo-gaps only (4 x 10 frames), never run for real;
-    # rigid: probes, then the 12 later gaps' pseudo-gaps, then all 14 real gaps
-    assert lin == [40, 0]
-    assert rig == [40, 12 * 20, 140]
+    # rigid (a whole-take candidate): the probes, then all 14 real gaps with the class's weights
+    assert lin == [40]
+    assert rig == [40, 140]
+    # a local candidate that stays in is scored on the later gaps' own pseudo-gaps too
+    calls.clear()
+    get_method("average", candidates=("linear", "pchip"), probe=2).fill_array(
+        pos.copy(), t, fillable=fill, skeleton=sk)
+    assert [w for c, w in calls if c == "pchip"] == [40, 12 * 20, 140]
 
 
 def test_a_candidate_that_misses_the_edges_is_blended_into_them(monkeypatch):
@@ -269,7 +274,7 @@ def test_a_class_keeps_only_its_pooled_winner_on_its_later_gaps(monkeypatch):
     np.testing.assert_allclose(got[fill], truth[fill], atol=1e-8)
     lin = [c for c in calls if c[0] == "linear"]
     assert lin[0][1] == 3 * 2 * 5                   # the 3 probes' two pseudo-gaps each
-    assert all(w == 0 for _, w in lin[1:])           # then never again
+    assert len(lin) == 1                             # then never again
     assert [c for c in calls if c[0] == "rigid"][-1] == ("rigid", fill.sum())
 
 

@@ -50,6 +50,8 @@ _LOCAL = frozenset({"dsra", "linear", "pchip", "spline", "static", "dynamic"})
 #: a whole-take candidate whose windows would cover at least this share of the take is run once
 #: on the whole take instead (fewer calls, one pose model)
 _WHOLE_SHARE = 0.5
+#: pose-space candidates: their cost grows with the frames of context, not with the gaps
+_POSE = frozenset({"kalman", "pca"})
 #: candidates whose estimate meets the observed samples at both edges of a gap
 _EDGE_MATCHED = frozenset({"dsra", "linear", "pchip", "spline", "static", "dynamic", "kalman",
                            "pattern", "rigid", "gapfill_spline", "gapfill_pattern", "gapfill_rigid"})
@@ -77,6 +79,14 @@ def _fallback_spans(observed: NDArray[np.bool_], j: int, a: int, b: int,
         if out:
             return out
     return []
+
+
+def _flat_samples(a: NDArray[np.int64], b: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The rows ``a[i] .. b[i]-1`` of every span ``i``, concatenated, and the span of each row."""
+    length = b - a
+    sid = np.repeat(np.arange(a.size, dtype=np.int64), length)
+    rows = np.arange(sid.size, dtype=np.int64) - np.repeat(np.cumsum(length) - length, length) + a[sid]
+    return rows.astype(np.int64), sid
 
 
 def _chunks(rows: NDArray[np.bool_], ctx: int, chunk: int) -> list[tuple[int, int, int, int]]:
@@ -221,6 +231,7 @@ class Average(FillMethod):
     keep: int = 4
     pool: float = 2.0
     short_frames: int = 2
+    pose_frames: int = 3
 
     def validate(self) -> None:
         c = self.candidates
@@ -244,6 +255,9 @@ class Average(FillMethod):
         check_param("average", "short_frames", self.short_frames,
                     isinstance(self.short_frames, int) and not isinstance(self.short_frames, bool)
                     and self.short_frames >= 0, "an int >= 0")
+        check_param("average", "pose_frames", self.pose_frames,
+                    isinstance(self.pose_frames, int) and not isinstance(self.pose_frames, bool)
+                    and self.pose_frames >= 0, "an int >= 0")
         check_param("average", "pool", self.pool, _is_num(self.pool) and 0 <= self.pool <= 1e6,
                     "a float in [0, 1e6]")
         check_param("average", "chunk_s", self.chunk_s,
@@ -319,21 +333,37 @@ class Average(FillMethod):
 
         # gaps of at most `short_frames` frames: the local candidates only (the pose-space and donor
         # methods cost per frame of context or per gap, and gain little on a frame or two)
-        allowed = (glen[:, None] > self.short_frames) | np.array([nm in _LOCAL for nm in names])[None, :]
+        local = np.array([nm in _LOCAL for nm in names])
+        pose = np.array([nm in _POSE for nm in names])
+        allowed = ((glen[:, None] > self.short_frames) | local[None, :]) & (
+            (glen[:, None] >= self.pose_frames) | ~pose[None, :])
+
+        # every pseudo-gap sample once, flat: its row, joint, span and gap
+        sp_gap = np.array([i for i, sl in enumerate(spans) for _ in sl], dtype=np.int64)
+        sp_a = np.array([pa for sl in spans for pa, _ in sl], dtype=np.int64)
+        sp_b = np.array([pb for sl in spans for _, pb in sl], dtype=np.int64)
+        sp_j = gj[sp_gap]
+        s_rows, s_span = _flat_samples(sp_a, sp_b)
+        n_sp = np.bincount(sp_gap, minlength=ng).astype(np.float64)
 
         def score(k: int, sel: NDArray[np.bool_]) -> None:
             sel = sel & has & allowed[:, k]
             if not sel.any():
                 return
+            on = sel[sp_gap][s_span]                 # the pseudo-gap samples of the selected gaps
             want = np.zeros_like(pmask)
-            for i in np.flatnonzero(sel):
-                for pa, pb in spans[i]:
-                    want[pa:pb, gj[i]] = True
-            d = np.linalg.norm(self._call(names[k], hid, time, want, skeleton) - pos, axis=2)
-            for i in np.flatnonzero(sel):
-                es = [d[pa:pb, gj[i]] for pa, pb in spans[i]]
-                if all(np.isfinite(e).all() for e in es):
-                    err[i, k] = float(np.mean([e.mean() for e in es]))
+            want[s_rows[on], sp_j[s_span[on]]] = True
+            est = self._call(names[k], hid, time, want, skeleton)
+            d = np.linalg.norm(est[s_rows[on], sp_j[s_span[on]]] - pos[s_rows[on], sp_j[s_span[on]]], axis=1)
+            span_ids = s_span[on]
+            tot = np.bincount(span_ids, weights=np.nan_to_num(d, nan=0.0), minlength=sp_a.size)
+            bad = np.bincount(span_ids, weights=~np.isfinite(d), minlength=sp_a.size)
+            span_mean = np.where(bad == 0, tot / np.maximum(sp_b - sp_a, 1), np.nan)
+            mine = sel[sp_gap]
+            g_tot = np.bincount(sp_gap[mine], weights=np.nan_to_num(span_mean[mine], nan=0.0), minlength=ng)
+            g_bad = np.bincount(sp_gap[mine], weights=~np.isfinite(span_mean[mine]), minlength=ng)
+            e = np.where(g_bad == 0, g_tot / np.maximum(n_sp, 1.0), np.nan)
+            err[sel, k] = e[sel]
 
         for k in range(nc):                       # every candidate on each class's probe gaps
             score(k, probe)
@@ -341,7 +371,11 @@ class Average(FillMethod):
         cscore = class_scores(err, cls, probe)
         alive = keep_best(cscore, self.prune, self.keep)       # (n_classes, nc)
         for k in range(nc):                       # the class's survivors on its other gaps
-            score(k, ~probe & alive[cls, k])
+            # the local candidates on every gap's own pseudo-gaps (their cost grows with the gaps
+            # only); the others on the probes alone (their weights on the class's other gaps
+            # are the class's: a cost that stays bounded on a long take)
+            if local[k]:
+                score(k, ~probe & alive[cls, k])
         alive_g = alive[cls] & allowed
         err = np.where(alive_g, err, np.nan)
         if self.per == "group":
@@ -358,35 +392,59 @@ class Average(FillMethod):
         best = np.min(np.where(np.isfinite(sc), sc, np.inf), axis=1)
         run = np.isfinite(sc) & (sc <= self.prune * best[:, None])
         run[~np.isfinite(best), 0] = True         # a gap without any score takes the first candidate
-        real = []
+        # every real gap sample, flat: its row and its gap
+        g_a = np.array([g[1] for g in gaps_], dtype=np.int64)
+        g_b = np.array([g[2] for g in gaps_], dtype=np.int64)
+        g_rows, g_id = _flat_samples(g_a, g_b)
+        g_cols = gj[g_id]
+        real = np.full((nc, g_rows.size, 3), np.nan)  # each candidate's estimate of the gap samples
+        fin = np.zeros((ng, nc), dtype=bool)
         for k in range(nc):                       # the real gaps where each stays in the running
+            on = run[g_id, k]
+            if not on.any():
+                continue
             want = np.zeros_like(fillable)
-            for i in np.flatnonzero(run[:, k]).tolist():
-                jj, aa, bb = gaps_[i]
-                want[aa:bb, jj] = True
-            real.append(self._call(names[k], pos, time, want, skeleton))
+            want[g_rows[on], g_cols[on]] = True
+            real[k] = self._call(names[k], pos, time, want, skeleton)[g_rows, g_cols]
+            bad = np.bincount(g_id, weights=~np.isfinite(real[k]).all(axis=1), minlength=ng)
+            fin[:, k] = run[:, k] & (bad == 0)
+        ok = fin & np.isfinite(sc)
+        s_ok = np.where(ok, sc, np.inf)
+        s0 = s_ok.min(axis=1, keepdims=True)
+        ok &= s_ok <= self.prune * s0
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            w = np.where(ok, (np.maximum(s0, 1e-12) / np.maximum(np.where(ok, sc, 1.0), 1e-12)) ** self.power, 0.0)
+        # a gap whose finite candidates have no score takes the first of them
+        lone = ~ok.any(axis=1) & fin.any(axis=1)
+        w[lone, np.argmax(fin[lone], axis=1)] = 1.0
+        tot_w = w.sum(axis=1, keepdims=True)
+        w = np.where(tot_w > 0, w / np.where(tot_w > 0, tot_w, 1.0), 0.0)
+        done = tot_w[:, 0] > 0
+        comb = np.zeros((g_rows.size, 3))
+        for k in np.flatnonzero((w > 0).any(axis=0)).tolist():
+            wk = w[g_id, k]
+            use = wk > 0
+            comb[use] += wk[use, None] * real[k][use]
         matched = np.array([nm in _EDGE_MATCHED for nm in names])
-        for i, (j, a, b) in enumerate(gaps_):
-            fin = run[i] & np.array([bool(np.isfinite(real[k][a:b, j]).all()) for k in range(nc)])
-            if not fin.any():
-                continue
-            s = sc[i]
-            ok = fin & np.isfinite(s)
-            if not ok.any():
-                out[a:b, j] = real[int(np.flatnonzero(fin)[0])][a:b, j]
-                continue
-            ok &= s <= self.prune * float(np.min(s[ok]))
-            s0 = max(float(np.min(s[ok])), 1e-12)
-            w = np.where(ok, (s0 / np.maximum(np.where(ok, s, 1.0), 1e-12)) ** self.power, 0.0)
-            w /= w.sum()
-            ks = np.flatnonzero(w > 0)
-            est = np.stack([real[k][a:b, j] for k in ks])          # (k, m, 3)
-            comb = np.tensordot(w[ks], est, axes=1)
-            if (w[~matched] > 0).any() and (w[matched] > 0).any():
-                wm = np.where(matched, w, 0.0)[ks]
-                ref = np.tensordot(wm / wm.sum(), est, axes=1)
-                m = b - a
-                u = (np.arange(m) / (m - 1))[:, None] if m > 1 else np.zeros((1, 1))
-                comb = comb + (1 - u) * (ref[0] - comb[0]) + u * (ref[-1] - comb[-1])
-            out[a:b, j] = comb
+        edge = done & (w[:, ~matched] > 0).any(axis=1) & (w[:, matched] > 0).any(axis=1)
+        if edge.any():
+            # the combination shifted, faded linearly across the gap, onto the edge-continuous
+            # candidates' own combination at the gap's first and last frame
+            wm = np.where(matched[None, :], w, 0.0)
+            wm /= np.where(wm.sum(axis=1, keepdims=True) > 0, wm.sum(axis=1, keepdims=True), 1.0)
+            ref = np.zeros_like(comb)
+            for k in np.flatnonzero((wm > 0).any(axis=0)).tolist():
+                wk = wm[g_id, k]
+                use = wk > 0
+                ref[use] += wk[use, None] * real[k][use]
+            first = np.concatenate([[0], np.cumsum(g_b - g_a)[:-1]])
+            last = first + (g_b - g_a) - 1
+            m_ = (g_b - g_a)[g_id]
+            u = np.where(m_ > 1, (g_rows - g_a[g_id]) / np.maximum(m_ - 1, 1), 0.0)[:, None]
+            d0 = (ref[first] - comb[first])[g_id]
+            d1 = (ref[last] - comb[last])[g_id]
+            on = edge[g_id]
+            comb[on] += ((1 - u) * d0 + u * d1)[on]
+        put = done[g_id]
+        out[g_rows[put], g_cols[put]] = comb[put]
         return out
