@@ -169,15 +169,11 @@ def test_probe_gaps_stop_a_loser_on_the_joints_later_gaps(monkeypatch):
     np.testing.assert_allclose(got[fill], truth[fill], atol=1e-8)
     lin = [w for c, w in calls if c == "linear"]
     rig = [w for c, w in calls if c == "rigid"]
-    # linear: scored on the two probe gaps' pseudo-gaps only (4 x 10 frames), never run for real;
-    # rigid (a whole-take candidate): the probes, then all 14 real gaps with the class's weights
-    assert lin == [40]
+    # linear (a local candidate): scored on every gap's pseudo-gaps in one call (14 x 2 x 10
+    # frames), then never run for real; rigid (a whole-take candidate): the two probes' pseudo-gaps,
+    # then all 14 real gaps with the class's weights
+    assert lin == [280]
     assert rig == [40, 140]
-    # a local candidate that stays in is scored on the later gaps' own pseudo-gaps too
-    calls.clear()
-    get_method("average", candidates=("linear", "pchip"), probe=2).fill_array(
-        pos.copy(), t, fillable=fill, skeleton=sk)
-    assert [w for c, w in calls if c == "pchip"] == [40, 12 * 20, 140]
 
 
 def test_a_candidate_that_misses_the_edges_is_blended_into_them(monkeypatch):
@@ -273,9 +269,8 @@ def test_a_class_keeps_only_its_pooled_winner_on_its_later_gaps(monkeypatch):
         pos.copy(), t, fillable=fill, skeleton=sk)
     np.testing.assert_allclose(got[fill], truth[fill], atol=1e-8)
     lin = [c for c in calls if c[0] == "linear"]
-    assert lin[0][1] == 3 * 2 * 5                   # the 3 probes' two pseudo-gaps each
-    assert len(lin) == 1                             # then never again
-    assert [c for c in calls if c[0] == "rigid"][-1] == ("rigid", fill.sum())
+    assert len(lin) == 1                             # scored once, never run on the real gaps
+    assert [w for c, w in calls if c == "rigid"] == [3 * 2 * 5, fill.sum()]   # the 3 probes, then all
 
 
 def test_gaps_of_a_frame_or_two_use_the_local_candidates_only(monkeypatch):

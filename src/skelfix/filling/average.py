@@ -365,17 +365,14 @@ class Average(FillMethod):
             e = np.where(g_bad == 0, g_tot / np.maximum(n_sp, 1.0), np.nan)
             err[sel, k] = e[sel]
 
-        for k in range(nc):                       # every candidate on each class's probe gaps
-            score(k, probe)
+        # the local candidates on every gap's own pseudo-gaps, in one call each (their cost grows
+        # with the gaps only); the others on each class's probe gaps alone (their weights on the
+        # class's other gaps are the class's: a cost that stays bounded on a long take)
+        for k in range(nc):
+            score(k, np.ones(ng, dtype=bool) if local[k] else probe)
         # the candidates each class keeps: the best `keep` by the probes' pooled score
         cscore = class_scores(err, cls, probe)
         alive = keep_best(cscore, self.prune, self.keep)       # (n_classes, nc)
-        for k in range(nc):                       # the class's survivors on its other gaps
-            # the local candidates on every gap's own pseudo-gaps (their cost grows with the gaps
-            # only); the others on the probes alone (their weights on the class's other gaps
-            # are the class's: a cost that stays bounded on a long take)
-            if local[k]:
-                score(k, ~probe & alive[cls, k])
         alive_g = alive[cls] & allowed
         err = np.where(alive_g, err, np.nan)
         if self.per == "group":
