@@ -47,6 +47,9 @@ CANDIDATES: tuple[str, ...] = ("dsra", "pchip", "spline", "linear", "kalman", "p
                                "pattern", "prior")
 #: candidates run on the whole take in one call (cheap, and local by construction)
 _LOCAL = frozenset({"dsra", "linear", "pchip", "spline", "static", "dynamic"})
+#: candidates run on the whole take in one call although they are not local: their cost is mostly
+#: per call (the learned prior adapts to the take's statistics from a bounded sample of frames)
+_TAKE = frozenset({"prior"})
 #: a whole-take candidate whose windows would cover at least this share of the take is run once
 #: on the whole take instead (fewer calls, one pose model)
 _WHOLE_SHARE = 0.5
@@ -279,7 +282,7 @@ class Average(FillMethod):
         out = np.full(pos.shape, np.nan)
         if not want.any():
             return out
-        if name in _LOCAL:
+        if name in _LOCAL or name in _TAKE:
             est = np.asarray(fm.fill_array(np.array(pos, copy=True), time, fillable=want,
                                            skeleton=skeleton), dtype=np.float64)
             out[want] = est[want]
