@@ -291,3 +291,23 @@ def test_gaps_of_a_frame_or_two_use_the_local_candidates_only(monkeypatch):
     get_method("average", candidates=("linear", "rigid"), short_frames=0).fill_array(
         pos.copy(), t, fillable=fill, skeleton=sk)
     assert any(w > 0 for nm, w in calls if nm == "rigid")
+
+
+def test_pose_space_candidates_skip_gaps_shorter_than_pose_frames(monkeypatch):
+    sk, t, truth = _rigid_body()
+    pos, fill = _gappy(truth, [(7, 60, 64), (9, 90, 100)])
+    seen: dict[str, set[int]] = {}
+    orig = Average._call
+
+    def spy(self, name, p, tm, want, skel):
+        seen.setdefault(name, set()).update(np.flatnonzero(want.any(axis=0)).tolist())
+        return orig(self, name, p, tm, want, skel)
+
+    monkeypatch.setattr(Average, "_call", spy)
+    get_method("average", candidates=("linear", "kalman"), pose_frames=6).fill_array(
+        pos.copy(), t, fillable=fill, skeleton=sk)
+    assert seen["kalman"] == {9} and seen["linear"] == {7, 9}
+    seen.clear()
+    get_method("average", candidates=("linear", "kalman"), pose_frames=3).fill_array(
+        pos.copy(), t, fillable=fill, skeleton=sk)
+    assert seen["kalman"] == {7, 9}

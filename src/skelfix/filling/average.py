@@ -8,20 +8,29 @@ joints and the same length just before and after the gap, hidden and refilled. A
 for a same-length pseudo-gap (a long gap in a short take) is scored on the longest shorter one that
 fits (down to half its length).
 
-Per gap the weights are ``(best error / error) ** power`` over the candidates whose pseudo-gap error
-is within ``prune`` times the best; the others drop out of that gap (and are not even run on it when
-the pruning is already decided, see below). Candidates that do not meet the observed samples at the
-gap's edges (``pca``, or a name this module does not know) are blended into the observed data: the
-combination is shifted, linearly faded across the gap, to meet the edge-continuous candidates' own
-combination at the first and last gap frame.
+Evidence is pooled per *class*: a joint and a gap-length band (1-2, 3-5, 6-11, 12-23, 24-47, 48+
+frames). Each class has up to ``probe`` *probe* gaps, spread evenly over its gaps; every candidate
+is scored on their pseudo-gaps, and the class keeps the ``keep`` candidates whose score there (the
+geometric mean over the probes of each candidate's error relative to the best of that probe) is
+best and within ``prune`` times the best. A gap's score for a candidate is the geometric mean of its
+own relative pseudo-gap error (weighted by its number of pseudo-gaps) and its class's score
+(weighted ``pool``); its weights are ``(best score / score) ** power`` over the candidates within
+``prune`` of its best. With one gap per class (a bench case) this is the per-gap rule
+``(best error / error) ** power`` of the first version. Candidates that do not meet the observed
+samples at the gap's edges (``pca``, or a name this module does not know) are blended into the
+observed data: the combination is shifted, linearly faded across the gap, to meet the
+edge-continuous candidates' own combination at the first and last gap frame.
 
-Cost: every candidate makes one call on the pseudo-gaps and one on the real gaps it survived.
-Candidates are run in ``candidates`` order (``dsra`` first, so that the pruning has a strong
-reference early); a later candidate that loses clearly (``prune``) on a gap's pseudo-gaps is not run
-on that gap. Whole-take methods (``pca``, ``kalman``, ``rigid``, ``pattern``, and any other name
-not listed as local) are run on windows of ``context_s`` seconds around the gaps that still need
-them, in chunks of at most ``chunk_s`` seconds of gaps, so their pose model is fitted once per window
-(not once per gap) and a long take costs in proportion to its gaps, not to its length squared.
+Cost: the local candidates (``dsra``, the interpolants) are scored on every gap's own pseudo-gaps in
+one call each; every other candidate only on the class probes (so its scoring cost is bounded per
+class, not per gap), and on the class's other gaps it weighs by the class's score. Gaps of at most
+``short_frames`` frames use the local candidates alone, and the pose-space candidates (``kalman``,
+``pca``: their cost grows with the frames of context) skip gaps shorter than ``pose_frames``. Each
+candidate then makes one call on the real gaps where it is still in the running. Whole-take methods
+are run on windows of ``context_s`` seconds around the gaps that need them, in chunks of at most
+``chunk_s`` seconds of gaps (once on the whole take when the windows would cover half of it; the
+learned ``prior``, whose cost is per call, always so), so a long take costs in proportion to its
+gaps, not to its length squared.
 """
 
 from __future__ import annotations
@@ -213,10 +222,18 @@ class Average(FillMethod):
     chunk_s
         Longest stretch (seconds) of gaps handled by one call of a whole-take candidate.
     probe
-        Every candidate is scored on the pseudo-gaps of each joint's first ``probe`` gaps; on that
-        joint's later gaps only the candidates that came within ``prune`` of the best on at least
-        one of them are scored and run (a take with a few gaps per joint scores every candidate
-        on every gap).
+        Probe gaps per class (joint, length band), spread evenly over the class's gaps: every
+        candidate is scored on their pseudo-gaps (a take with a few gaps per class scores every
+        candidate on every gap).
+    keep
+        Candidates a class keeps after its probes (the best by the pooled score).
+    pool
+        Weight of the class's score beside a gap's own pseudo-gaps (one per pseudo-gap); 0 = each
+        gap by its own pseudo-gaps alone.
+    short_frames
+        Gaps of at most this many frames use the local candidates only.
+    pose_frames
+        The pose-space candidates (``kalman``, ``pca``) skip gaps shorter than this.
     """
 
     name = "average"
