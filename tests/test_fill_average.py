@@ -284,7 +284,8 @@ def test_gaps_of_a_frame_or_two_use_the_local_candidates_only(monkeypatch):
         return orig(self, name, p, tm, want, skel)
 
     monkeypatch.setattr(Average, "_call", spy)
-    get_method("average", candidates=("linear", "rigid")).fill_array(pos.copy(), t, fillable=fill, skeleton=sk)
+    get_method("average", candidates=("linear", "rigid"), short_frames=2).fill_array(
+        pos.copy(), t, fillable=fill, skeleton=sk)
     assert all(w == 0 for nm, w in calls if nm == "rigid")
     assert any(w > 0 for nm, w in calls if nm == "linear")
     calls.clear()

@@ -24,8 +24,9 @@ edge-continuous candidates' own combination at the first and last gap frame.
 Cost: the local candidates (``dsra``, the interpolants) are scored on every gap's own pseudo-gaps in
 one call each; every other candidate only on the class probes (so its scoring cost is bounded per
 class, not per gap), and on the class's other gaps it weighs by the class's score. Gaps of at most
-``short_frames`` frames use the local candidates alone, and the pose-space candidates (``kalman``,
-``pca``: their cost grows with the frames of context) skip gaps shorter than ``pose_frames``. Each
+``short_frames`` frames (default 0: none) use the local candidates alone, and the pose-space
+candidates (``kalman``, ``pca``: their cost grows with the frames of context) skip gaps shorter
+than ``pose_frames``. Each
 candidate then makes one call on the real gaps where it is still in the running. Whole-take methods
 are run on windows of ``context_s`` seconds around the gaps that need them, in chunks of at most
 ``chunk_s`` seconds of gaps (once on the whole take when the windows would cover half of it; the
@@ -231,7 +232,9 @@ class Average(FillMethod):
         Weight of the class's score beside a gap's own pseudo-gaps (one per pseudo-gap); 0 = each
         gap by its own pseudo-gaps alone.
     short_frames
-        Gaps of at most this many frames use the local candidates only.
+        Gaps of at most this many frames use the local candidates only (0 = none: the real
+        occlusion patterns mix 1-2 frame gaps into longer losses, and there the donor and
+        pose-space candidates matter; 2 saves about a fifth of the time on long Azure takes).
     pose_frames
         The pose-space candidates (``kalman``, ``pca``) skip gaps shorter than this.
     """
@@ -250,7 +253,7 @@ class Average(FillMethod):
     probe: int = 8
     keep: int = 4
     pool: float = 2.0
-    short_frames: int = 2
+    short_frames: int = 0
     pose_frames: int = 3
 
     def validate(self) -> None:
