@@ -8,20 +8,30 @@ joints and the same length just before and after the gap, hidden and refilled. A
 for a same-length pseudo-gap (a long gap in a short take) is scored on the longest shorter one that
 fits (down to half its length).
 
-Per gap the weights are ``(best error / error) ** power`` over the candidates whose pseudo-gap error
-is within ``prune`` times the best; the others drop out of that gap (and are not even run on it when
-the pruning is already decided, see below). Candidates that do not meet the observed samples at the
-gap's edges (``pca``, or a name this module does not know) are blended into the observed data: the
-combination is shifted, linearly faded across the gap, to meet the edge-continuous candidates' own
-combination at the first and last gap frame.
+Evidence is pooled per *class*: a joint and a gap-length band (1-2, 3-5, 6-11, 12-23, 24-47, 48+
+frames). Each class has up to ``probe`` *probe* gaps, spread evenly over its gaps; every candidate
+is scored on their pseudo-gaps, and the class keeps the ``keep`` candidates whose score there (the
+geometric mean over the probes of each candidate's error relative to the best of that probe) is
+best and within ``prune`` times the best. A gap's score for a candidate is the geometric mean of its
+own relative pseudo-gap error (weighted by its number of pseudo-gaps) and its class's score
+(weighted ``pool``); its weights are ``(best score / score) ** power`` over the candidates within
+``prune`` of its best. With one gap per class (a bench case) this is the per-gap rule
+``(best error / error) ** power`` of the first version. Candidates that do not meet the observed
+samples at the gap's edges (``pca``, or a name this module does not know) are blended into the
+observed data: the combination is shifted, linearly faded across the gap, to meet the
+edge-continuous candidates' own combination at the first and last gap frame.
 
-Cost: every candidate makes one call on the pseudo-gaps and one on the real gaps it survived.
-Candidates are run in ``candidates`` order (``dsra`` first, so that the pruning has a strong
-reference early); a later candidate that loses clearly (``prune``) on a gap's pseudo-gaps is not run
-on that gap. Whole-take methods (``pca``, ``kalman``, ``rigid``, ``pattern``, and any other name
-not listed as local) are run on windows of ``context_s`` seconds around the gaps that still need
-them, in chunks of at most ``chunk_s`` seconds of gaps, so their pose model is fitted once per window
-(not once per gap) and a long take costs in proportion to its gaps, not to its length squared.
+Cost: the local candidates (``dsra``, the interpolants) are scored on every gap's own pseudo-gaps in
+one call each; every other candidate only on the class probes (so its scoring cost is bounded per
+class, not per gap), and on the class's other gaps it weighs by the class's score. Gaps of at most
+``short_frames`` frames (default 0: none) use the local candidates alone, and the pose-space
+candidates (``kalman``, ``pca``: their cost grows with the frames of context) skip gaps shorter
+than ``pose_frames``. Each
+candidate then makes one call on the real gaps where it is still in the running. Whole-take methods
+are run on windows of ``context_s`` seconds around the gaps that need them, in chunks of at most
+``chunk_s`` seconds of gaps (once on the whole take when the windows would cover half of it; the
+learned ``prior``, whose cost is per call, always so), so a long take costs in proportion to its
+gaps, not to its length squared.
 """
 
 from __future__ import annotations
@@ -47,6 +57,14 @@ CANDIDATES: tuple[str, ...] = ("dsra", "pchip", "spline", "linear", "kalman", "p
                                "pattern", "prior")
 #: candidates run on the whole take in one call (cheap, and local by construction)
 _LOCAL = frozenset({"dsra", "linear", "pchip", "spline", "static", "dynamic"})
+#: candidates run on the whole take in one call although they are not local: their cost is mostly
+#: per call (the learned prior adapts to the take's statistics from a bounded sample of frames)
+_TAKE = frozenset({"prior"})
+#: a whole-take candidate whose windows would cover at least this share of the take is run once
+#: on the whole take instead (fewer calls, one pose model)
+_WHOLE_SHARE = 0.5
+#: pose-space candidates: their cost grows with the frames of context, not with the gaps
+_POSE = frozenset({"kalman", "pca"})
 #: candidates whose estimate meets the observed samples at both edges of a gap
 _EDGE_MATCHED = frozenset({"dsra", "linear", "pchip", "spline", "static", "dynamic", "kalman",
                            "pattern", "rigid", "gapfill_spline", "gapfill_pattern", "gapfill_rigid"})
@@ -76,6 +94,14 @@ def _fallback_spans(observed: NDArray[np.bool_], j: int, a: int, b: int,
     return []
 
 
+def _flat_samples(a: NDArray[np.int64], b: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The rows ``a[i] .. b[i]-1`` of every span ``i``, concatenated, and the span of each row."""
+    length = b - a
+    sid = np.repeat(np.arange(a.size, dtype=np.int64), length)
+    rows = np.arange(sid.size, dtype=np.int64) - np.repeat(np.cumsum(length) - length, length) + a[sid]
+    return rows.astype(np.int64), sid
+
+
 def _chunks(rows: NDArray[np.bool_], ctx: int, chunk: int) -> list[tuple[int, int, int, int]]:
     """Windows ``(lo, hi, c0, c1)``: the rows ``c0..c1-1`` to work on, with ``ctx`` frames each side."""
     n = rows.size
@@ -91,6 +117,86 @@ def _chunks(rows: NDArray[np.bool_], ctx: int, chunk: int) -> list[tuple[int, in
     if cur is not None:
         out.append((max(0, cur[0] - ctx), min(n, cur[1] + ctx), cur[0], cur[1]))
     return out
+
+
+#: a candidate that cannot fill a pseudo-gap scores as this many times the best on it
+_FAIL_RATIO = 1e3
+
+
+def class_of(joint: NDArray[np.int64], length: NDArray[np.int64], /) -> NDArray[np.int64]:
+    """Each gap's class: its joint and its length band (1-2, 3-5, 6-11, 12-23, 24-47, 48+ frames),
+    numbered 0.. in order of first appearance-free ``np.unique`` order."""
+    band = np.clip(np.floor(np.log2(np.maximum(length, 1) / 1.5)), 0, 5).astype(np.int64)
+    return np.unique(joint * 6 + band, return_inverse=True)[1].astype(np.int64).reshape(-1)
+
+
+def probe_gaps(cls: NDArray[np.int64], has: NDArray[np.bool_], per_class: int, /) -> NDArray[np.bool_]:
+    """Up to ``per_class`` gaps of each class that have pseudo-gaps, spread evenly over the class's
+    gaps (in the given order: time order within a joint)."""
+    out = np.zeros(cls.size, dtype=bool)
+    for c in np.unique(cls).tolist():
+        idx = np.flatnonzero((cls == c) & has)
+        if idx.size:
+            pick = np.unique(np.round(np.linspace(0, idx.size - 1, min(per_class, idx.size))).astype(np.int64))
+            out[idx[pick]] = True
+    return out
+
+
+def _log_ratios(err: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``log(err / best of the gap)`` per gap and candidate; a candidate without an error on a gap
+    where another has one scores :data:`_FAIL_RATIO`; rows without any error are NaN."""
+    fin = np.isfinite(err)
+    best = np.min(np.where(fin, err, np.inf), axis=1, keepdims=True)
+    anyf = fin.any(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lr = np.log(np.maximum(np.where(fin, err, 1.0), 1e-12) / np.maximum(np.where(anyf, best, 1.0), 1e-12))
+    lr = np.where(fin, np.maximum(lr, 0.0), np.log(_FAIL_RATIO))
+    return np.where(anyf, lr, np.nan)
+
+
+def class_scores(err: NDArray[np.float64], cls: NDArray[np.int64], sel: NDArray[np.bool_],
+                 /) -> NDArray[np.float64]:
+    """``(n_classes, n_candidates)``: per class the geometric mean, over its ``sel`` gaps, of each
+    candidate's pseudo-gap error relative to the best candidate of that gap (1 = best on every
+    gap); NaN for a class without a scored gap. Scale-free, so a gap of fast motion does not
+    outweigh the others."""
+    lr = _log_ratios(err)
+    nc = err.shape[1]
+    ncls = int(cls.max()) + 1 if cls.size else 0
+    ok = sel & np.isfinite(lr).all(axis=1)
+    tot = np.zeros((ncls, nc))
+    cnt = np.zeros(ncls)
+    np.add.at(tot, cls[ok], lr[ok])
+    np.add.at(cnt, cls[ok], 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(cnt[:, None] > 0, np.exp(tot / np.maximum(cnt, 1.0)[:, None]), np.nan)
+
+
+def keep_best(scores: NDArray[np.float64], prune: float, keep: int, /) -> NDArray[np.bool_]:
+    """Per class (row) the candidates within ``prune`` times the best score, at most ``keep`` of
+    them (the best first); a class without scores keeps every candidate."""
+    fin = np.isfinite(scores)
+    s = np.where(fin, scores, np.inf)
+    best = s.min(axis=1, keepdims=True)
+    rank = np.argsort(np.argsort(s, axis=1, kind="stable"), axis=1, kind="stable")
+    alive = fin & (s <= prune * best) & (rank < keep)
+    alive[~fin.any(axis=1)] = True
+    return np.asarray(alive, dtype=bool)
+
+
+def pooled_scores(err: NDArray[np.float64], cls_score: NDArray[np.float64], n_own: NDArray[np.int64],
+                  pool: float, /) -> NDArray[np.float64]:
+    """Per gap and candidate the score the weights use: the geometric mean of the gap's own
+    relative pseudo-gap error (weight ``n_own``, its number of pseudo-gaps) and its class's score
+    (weight ``pool``); either alone where the other is missing."""
+    lr = _log_ratios(err)
+    lc = np.log(cls_score)
+    wo = np.where(np.isfinite(lr), n_own[:, None].astype(np.float64), 0.0)
+    wc = np.where(np.isfinite(lc), float(pool), 0.0)
+    tot = wo + wc
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = (wo * np.nan_to_num(lr) + wc * np.nan_to_num(lc)) / tot
+    return np.where(tot > 0, np.exp(v), np.nan)
 
 
 @register
@@ -117,10 +223,20 @@ class Average(FillMethod):
     chunk_s
         Longest stretch (seconds) of gaps handled by one call of a whole-take candidate.
     probe
-        Every candidate is scored on the pseudo-gaps of each joint's first ``probe`` gaps; on that
-        joint's later gaps only the candidates that came within ``prune`` of the best on at least
-        one of them are scored and run (a take with a few gaps per joint scores every candidate
-        on every gap).
+        Probe gaps per class (joint, length band), spread evenly over the class's gaps: every
+        candidate is scored on their pseudo-gaps (a take with a few gaps per class scores every
+        candidate on every gap).
+    keep
+        Candidates a class keeps after its probes (the best by the pooled score).
+    pool
+        Weight of the class's score beside a gap's own pseudo-gaps (one per pseudo-gap); 0 = each
+        gap by its own pseudo-gaps alone.
+    short_frames
+        Gaps of at most this many frames use the local candidates only (0 = none: the real
+        occlusion patterns mix 1-2 frame gaps into longer losses, and there the donor and
+        pose-space candidates matter; 2 saves about a fifth of the time on long Azure takes).
+    pose_frames
+        The pose-space candidates (``kalman``, ``pca``) skip gaps shorter than this.
     """
 
     name = "average"
@@ -135,6 +251,10 @@ class Average(FillMethod):
     context_s: float = 2.0
     chunk_s: float = 10.0
     probe: int = 8
+    keep: int = 4
+    pool: float = 2.0
+    short_frames: int = 0
+    pose_frames: int = 3
 
     def validate(self) -> None:
         c = self.candidates
@@ -152,6 +272,17 @@ class Average(FillMethod):
         check_param("average", "probe", self.probe,
                     isinstance(self.probe, int) and not isinstance(self.probe, bool)
                     and 1 <= self.probe <= 10**6, "an int in 1..1e6")
+        check_param("average", "keep", self.keep,
+                    isinstance(self.keep, int) and not isinstance(self.keep, bool) and self.keep >= 1,
+                    "an int >= 1")
+        check_param("average", "short_frames", self.short_frames,
+                    isinstance(self.short_frames, int) and not isinstance(self.short_frames, bool)
+                    and self.short_frames >= 0, "an int >= 0")
+        check_param("average", "pose_frames", self.pose_frames,
+                    isinstance(self.pose_frames, int) and not isinstance(self.pose_frames, bool)
+                    and self.pose_frames >= 0, "an int >= 0")
+        check_param("average", "pool", self.pool, _is_num(self.pool) and 0 <= self.pool <= 1e6,
+                    "a float in [0, 1e6]")
         check_param("average", "chunk_s", self.chunk_s,
                     _is_num(self.chunk_s) and 0 < self.chunk_s <= 1e6, "a float in (0, 1e6]")
 
@@ -171,7 +302,7 @@ class Average(FillMethod):
         out = np.full(pos.shape, np.nan)
         if not want.any():
             return out
-        if name in _LOCAL:
+        if name in _LOCAL or name in _TAKE:
             est = np.asarray(fm.fill_array(np.array(pos, copy=True), time, fillable=want,
                                            skeleton=skeleton), dtype=np.float64)
             out[want] = est[want]
@@ -180,7 +311,10 @@ class Average(FillMethod):
         ctx = max(1, int(round(self.context_s / dt)))
         chunk = max(1, int(round(self.chunk_s / dt)))
         rows = np.asarray(want.any(axis=1), dtype=bool)
-        for lo, hi, c0, c1 in _chunks(rows, ctx, chunk):
+        wins = _chunks(rows, ctx, chunk)
+        if sum(hi - lo for lo, hi, _, _ in wins) >= _WHOLE_SHARE * pos.shape[0]:
+            wins = [(0, pos.shape[0], 0, pos.shape[0])]   # the windows cover most of the take: one call
+        for lo, hi, c0, c1 in wins:
             sub_want = np.zeros((hi - lo, want.shape[1]), dtype=bool)
             sub_want[c0 - lo:c1 - lo] = want[c0:c1]
             if not sub_want.any():
@@ -215,43 +349,55 @@ class Average(FillMethod):
         hid = np.where(pmask[..., None], np.nan, pos)
         err = np.full((ng, nc), np.nan)
         gj = np.array([g[0] for g in gaps_], dtype=np.int64)
-        # each gap's rank among its joint's gaps (time order): the first `probe` are the probes
-        rank = np.zeros(ng, dtype=np.int64)
-        seen: dict[int, int] = {}
-        for i, j in enumerate(gj.tolist()):
-            rank[i] = seen.get(j, 0)
-            seen[j] = rank[i] + 1
-        probe = rank < self.probe
+        glen = np.array([g[2] - g[1] for g in gaps_], dtype=np.int64)
+        has = np.array([bool(s) for s in spans], dtype=bool)
+        cls = class_of(gj, glen)
+        probe = probe_gaps(cls, has, self.probe)
+
+        # gaps of at most `short_frames` frames: the local candidates only (the pose-space and donor
+        # methods cost per frame of context or per gap, and gain little on a frame or two)
+        local = np.array([nm in _LOCAL for nm in names])
+        pose = np.array([nm in _POSE for nm in names])
+        allowed = ((glen[:, None] > self.short_frames) | local[None, :]) & (
+            (glen[:, None] >= self.pose_frames) | ~pose[None, :])
+
+        # every pseudo-gap sample once, flat: its row, joint, span and gap
+        sp_gap = np.array([i for i, sl in enumerate(spans) for _ in sl], dtype=np.int64)
+        sp_a = np.array([pa for sl in spans for pa, _ in sl], dtype=np.int64)
+        sp_b = np.array([pb for sl in spans for _, pb in sl], dtype=np.int64)
+        sp_j = gj[sp_gap]
+        s_rows, s_span = _flat_samples(sp_a, sp_b)
+        n_sp = np.bincount(sp_gap, minlength=ng).astype(np.float64)
 
         def score(k: int, sel: NDArray[np.bool_]) -> None:
-            want = np.zeros_like(pmask)
-            for i in np.flatnonzero(sel):
-                for pa, pb in spans[i]:
-                    want[pa:pb, gj[i]] = True
-            if not want.any():
+            sel = sel & has & allowed[:, k]
+            if not sel.any():
                 return
-            d = np.linalg.norm(self._call(names[k], hid, time, want, skeleton) - pos, axis=2)
-            for i in np.flatnonzero(sel):
-                if spans[i]:
-                    es = [d[pa:pb, gj[i]] for pa, pb in spans[i]]
-                    if all(np.isfinite(e).all() for e in es):
-                        err[i, k] = float(np.mean([e.mean() for e in es]))
+            on = sel[sp_gap][s_span]                 # the pseudo-gap samples of the selected gaps
+            want = np.zeros_like(pmask)
+            want[s_rows[on], sp_j[s_span[on]]] = True
+            est = self._call(names[k], hid, time, want, skeleton)
+            d = np.linalg.norm(est[s_rows[on], sp_j[s_span[on]]] - pos[s_rows[on], sp_j[s_span[on]]], axis=1)
+            span_ids = s_span[on]
+            tot = np.bincount(span_ids, weights=np.nan_to_num(d, nan=0.0), minlength=sp_a.size)
+            bad = np.bincount(span_ids, weights=~np.isfinite(d), minlength=sp_a.size)
+            span_mean = np.where(bad == 0, tot / np.maximum(sp_b - sp_a, 1), np.nan)
+            mine = sel[sp_gap]
+            g_tot = np.bincount(sp_gap[mine], weights=np.nan_to_num(span_mean[mine], nan=0.0), minlength=ng)
+            g_bad = np.bincount(sp_gap[mine], weights=~np.isfinite(span_mean[mine]), minlength=ng)
+            e = np.where(g_bad == 0, g_tot / np.maximum(n_sp, 1.0), np.nan)
+            err[sel, k] = e[sel]
 
-        def best_of() -> NDArray[np.float64]:
-            return np.asarray(np.min(np.where(np.isfinite(err), err, np.inf), axis=1), dtype=np.float64)
-
-        for k in range(nc):                       # every candidate on the probe gaps
-            score(k, probe)
-        if (~probe).any():                        # later gaps: only candidates a probe kept
-            best = best_of()
-            close = np.isfinite(err) & (err <= self.prune * best[:, None])
-            for k in range(nc):
-                keep = np.ones(nj, dtype=bool)
-                for j in np.unique(gj[probe]).tolist():
-                    mine = probe & (gj == j) & np.isfinite(best)
-                    if mine.any():
-                        keep[j] = bool(close[mine, k].any())
-                score(k, ~probe & keep[gj])
+        # the local candidates on every gap's own pseudo-gaps, in one call each (their cost grows
+        # with the gaps only); the others on each class's probe gaps alone (their weights on the
+        # class's other gaps are the class's: a cost that stays bounded on a long take)
+        for k in range(nc):
+            score(k, np.ones(ng, dtype=bool) if local[k] else probe)
+        # the candidates each class keeps: the best `keep` by the probes' pooled score
+        cscore = class_scores(err, cls, probe)
+        alive = keep_best(cscore, self.prune, self.keep)       # (n_classes, nc)
+        alive_g = alive[cls] & allowed
+        err = np.where(alive_g, err, np.nan)
         if self.per == "group":
             groups: dict[tuple[int, int], list[int]] = {}
             for i, (_j, a, b) in enumerate(gaps_):
@@ -260,36 +406,65 @@ class Average(FillMethod):
                 e = err[idx]
                 allf = np.isfinite(e).all(axis=0)
                 err[np.ix_(np.asarray(idx, dtype=np.int64), np.flatnonzero(allf))] = e[:, allf].mean(axis=0)
-        best = best_of()
-        real = []
+        cscore = class_scores(err, cls, np.ones(ng, dtype=bool))
+        sc = pooled_scores(err, cscore[cls], np.array([len(s) for s in spans]), self.pool)
+        sc = np.where(alive_g, sc, np.nan)
+        best = np.min(np.where(np.isfinite(sc), sc, np.inf), axis=1)
+        run = np.isfinite(sc) & (sc <= self.prune * best[:, None])
+        run[~np.isfinite(best), 0] = True         # a gap without any score takes the first candidate
+        # every real gap sample, flat: its row and its gap
+        g_a = np.array([g[1] for g in gaps_], dtype=np.int64)
+        g_b = np.array([g[2] for g in gaps_], dtype=np.int64)
+        g_rows, g_id = _flat_samples(g_a, g_b)
+        g_cols = gj[g_id]
+        real = np.full((nc, g_rows.size, 3), np.nan)  # each candidate's estimate of the gap samples
+        fin = np.zeros((ng, nc), dtype=bool)
         for k in range(nc):                       # the real gaps where each stays in the running
-            want = np.zeros_like(fillable)
-            for i, (j, a, b) in enumerate(gaps_):
-                e = err[i, k]
-                # a gap without any score takes the first candidate
-                if (np.isfinite(e) and e <= self.prune * best[i]) or (not np.isfinite(best[i]) and k == 0):
-                    want[a:b, j] = True
-            real.append(self._call(names[k], pos, time, want, skeleton))
-        for i, (j, a, b) in enumerate(gaps_):
-            fin = np.array([np.isfinite(real[k][a:b, j]).all() for k in range(nc)])
-            e = err[i]
-            ok = fin & np.isfinite(e) & (e <= self.prune * np.min(np.where(fin & np.isfinite(e), e, np.inf)))
-            if not ok.any():
-                if fin.any():
-                    out[a:b, j] = real[int(np.flatnonzero(fin)[0])][a:b, j]
+            on = run[g_id, k]
+            if not on.any():
                 continue
-            e0 = max(float(np.min(e[ok])), 1e-12)
-            w = np.where(ok, (e0 / np.maximum(np.where(ok, e, 1.0), 1e-12)) ** self.power, 0.0)
-            w /= w.sum()
-            comb = sum(w[k] * real[k][a:b, j] for k in np.flatnonzero(w > 0))
-            comb = np.asarray(comb, dtype=np.float64)
-            matched = np.array([names[k] in _EDGE_MATCHED for k in range(nc)])
-            if (w[~matched] > 0).any() and (w[matched] > 0).any():
-                wm = np.where(matched, w, 0.0)
-                wm /= wm.sum()
-                ref = np.asarray(sum(wm[k] * real[k][a:b, j] for k in np.flatnonzero(wm > 0)))
-                m = b - a
-                u = (np.arange(m) / (m - 1))[:, None] if m > 1 else np.zeros((1, 1))
-                comb = comb + (1 - u) * (ref[0] - comb[0]) + u * (ref[-1] - comb[-1])
-            out[a:b, j] = comb
+            want = np.zeros_like(fillable)
+            want[g_rows[on], g_cols[on]] = True
+            real[k] = self._call(names[k], pos, time, want, skeleton)[g_rows, g_cols]
+            bad = np.bincount(g_id, weights=~np.isfinite(real[k]).all(axis=1), minlength=ng)
+            fin[:, k] = run[:, k] & (bad == 0)
+        ok = fin & np.isfinite(sc)
+        s_ok = np.where(ok, sc, np.inf)
+        s0 = s_ok.min(axis=1, keepdims=True)
+        ok &= s_ok <= self.prune * s0
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            w = np.where(ok, (np.maximum(s0, 1e-12) / np.maximum(np.where(ok, sc, 1.0), 1e-12)) ** self.power, 0.0)
+        # a gap whose finite candidates have no score takes the first of them
+        lone = ~ok.any(axis=1) & fin.any(axis=1)
+        w[lone, np.argmax(fin[lone], axis=1)] = 1.0
+        tot_w = w.sum(axis=1, keepdims=True)
+        w = np.where(tot_w > 0, w / np.where(tot_w > 0, tot_w, 1.0), 0.0)
+        done = tot_w[:, 0] > 0
+        comb = np.zeros((g_rows.size, 3))
+        for k in np.flatnonzero((w > 0).any(axis=0)).tolist():
+            wk = w[g_id, k]
+            use = wk > 0
+            comb[use] += wk[use, None] * real[k][use]
+        matched = np.array([nm in _EDGE_MATCHED for nm in names])
+        edge = done & (w[:, ~matched] > 0).any(axis=1) & (w[:, matched] > 0).any(axis=1)
+        if edge.any():
+            # the combination shifted, faded linearly across the gap, onto the edge-continuous
+            # candidates' own combination at the gap's first and last frame
+            wm = np.where(matched[None, :], w, 0.0)
+            wm /= np.where(wm.sum(axis=1, keepdims=True) > 0, wm.sum(axis=1, keepdims=True), 1.0)
+            ref = np.zeros_like(comb)
+            for k in np.flatnonzero((wm > 0).any(axis=0)).tolist():
+                wk = wm[g_id, k]
+                use = wk > 0
+                ref[use] += wk[use, None] * real[k][use]
+            first = np.concatenate([[0], np.cumsum(g_b - g_a)[:-1]])
+            last = first + (g_b - g_a) - 1
+            m_ = (g_b - g_a)[g_id]
+            u = np.where(m_ > 1, (g_rows - g_a[g_id]) / np.maximum(m_ - 1, 1), 0.0)[:, None]
+            d0 = (ref[first] - comb[first])[g_id]
+            d1 = (ref[last] - comb[last])[g_id]
+            on = edge[g_id]
+            comb[on] += ((1 - u) * d0 + u * d1)[on]
+        put = done[g_id]
+        out[g_rows[put], g_cols[put]] = comb[put]
         return out
