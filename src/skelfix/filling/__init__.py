@@ -30,6 +30,7 @@ _MODULES = (
     "dsra",
     "auto",
     "prior",       # learned pose prior (weights in skelfix/data/prior_weights.npz)
+    "lds",         # low-rank time-delay (Hankel) completion, EM on the observed entries
     "average",     # model averaging over the others
     "peers",       # adapters to installed peer packages (gapfill); register only when importable
 )

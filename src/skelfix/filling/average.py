@@ -44,12 +44,13 @@ __all__ = ["Average", "CANDIDATES"]
 #: the default candidates, in run order; a name that is not registered is skipped (so a method
 #: registered later, e.g. a learned motion prior ``"prior"``, joins by being listed here)
 CANDIDATES: tuple[str, ...] = ("dsra", "pchip", "spline", "linear", "kalman", "pca", "rigid",
-                               "pattern", "prior")
+                               "pattern", "prior",
+                               "lds")  # fill-dyn: learned pose space + dynamics (filling/lds.py)
 #: candidates run on the whole take in one call (cheap, and local by construction)
 _LOCAL = frozenset({"dsra", "linear", "pchip", "spline", "static", "dynamic"})
 #: candidates whose estimate meets the observed samples at both edges of a gap
 _EDGE_MATCHED = frozenset({"dsra", "linear", "pchip", "spline", "static", "dynamic", "kalman",
-                           "pattern", "rigid", "gapfill_spline", "gapfill_pattern", "gapfill_rigid"})
+                           "pattern", "rigid", "gapfill_spline", "gapfill_pattern", "gapfill_rigid", "lds"})
 _EXCLUDED = frozenset({"average", "auto"})
 
 
