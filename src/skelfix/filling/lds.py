@@ -1,34 +1,42 @@
-"""``lds``: a linear dynamical system in a pose space, both learned from the take by EM (DynaMMo).
+"""``lds``: a linear dynamical system learned from the take, in the frame that suits each gap.
 
 After Li L., McCann J., Pollard N., Faloutsos C. (2009) "DynaMMo: mining and summarization of
 coevolving sequences with missing values", *KDD '09*: the pose is the output of a linear
 dynamical system whose observation matrix (a low-dimensional pose space) and transition are
 learned from the take itself, the missing coordinates being latent, and the gaps are filled by
 Kalman filtering and Rauch-Tung-Striebel smoothing with the learned model. Here the learning is
-split into its two parts, each fitted on every observed entry:
+split into its parts, each fitted on the window it is given:
 
-1. **Pose space by EM-PCA with missing values** (Roweis 1998, "EM algorithms for PCA and SPCA"):
-   every coordinate is scaled to unit variance over its observed samples (with a floor, so that a
-   joint that hardly moves does not turn tracker noise into structure; Gløersen & Federolf 2016
-   normalise the same way); the missing entries start from linear interpolation in time; each
-   iteration takes the principal components of the completed frames (as many as keep
-   ``variance_share`` of the variance, at most ``max_components``), fits each incomplete frame's
-   scores to its *observed* coordinates only, and replaces the missing entries by the
-   reconstruction. Unlike the ``kalman`` fill, frames with a missing joint count, so the pose space
-   is learned from all the motion around the gap.
-2. **Dynamics by regularised least squares** on the scores: a second-order model, acceleration
+1. **Frame.** The joints are modelled either in the camera frame (``"world"``) or in the frame of
+   the gap's neighbours (``"donors"``): per frame, the weighted rigid motion (Kabsch, two rounds
+   of generalised Procrustes) of the joints seen in every frame onto their mean shape, each joint
+   weighted by ``exp(-d**2 / (2 * weight_scale_m**2))`` of its mean distance ``d`` to the gapped
+   joints (Gløersen & Federolf 2016's weights). What moves rigidly with the neighbours is constant
+   in that frame, so the linear model below captures a rigid-body fill's information too; on noisy
+   trackers the frame's own jitter can cost more than it gains. ``"auto"`` (default) decides per
+   gap from one *pseudo-gap* (same joints and length, beside the gap, hidden;
+   :func:`skelfix.filling.auto.pseudo_spans`): both frames are fitted with it hidden and the gap
+   takes their estimates weighted by 1 / error^2 there (a frame with a tenth of the other's weight
+   is dropped and not refitted).
+2. **Pose space.** Principal components of the frames in which every modelled joint is seen (as
+   many as keep ``variance_share`` of the variance, at most ``max_components``); each incomplete
+   frame's scores are fitted to its *observed* coordinates only. With ``em_iter > 1`` the basis is
+   refined by EM-PCA with missing values (Roweis 1998; it did worse on the benchmark pilot, so one
+   pass is the default).
+3. **Dynamics by regularised least squares** on the scores: a second-order model, acceleration
    ``a_t = B_z z_t + B_v v_t + w_t`` with velocity ``v_t = z_t - z_{t-1}``, fitted by ridge
    regression toward ``B = 0`` (the constant-velocity model of ``kalman``, which it becomes when
    the data say nothing), so the learned transition adds what the take shows: the spring (the
-   pose returning to its mean) and damping of the motion. ``w_t``'s covariance is that of the
-   residuals. A transition that is not stable (spectral radius above 1) is shrunk toward constant
+   pose returning to its mean) and damping of the motion. ``w_t``'s variance is that of the
+   residuals. A transition that is not stable (spectral radius above 1) is halved toward constant
    velocity until it is.
-3. **Kalman filter + RTS smoother** with the learned model, each frame updated with the
+4. **Kalman filter + RTS smoother** with the learned model, each frame updated with the
    coordinates observed in it; the filled samples are the reconstruction from the smoothed scores,
    shifted linearly across each gap to meet the observed samples at both edges
    (``edge_correction``, as in ``kalman``).
 
-Deterministic (SVD and solves only), bounded (``em_iter``), and linear in the number of frames.
+Joints whose gaps overlap in time are modelled together (one fit per such group). Deterministic
+(SVD and solves only), bounded (no open-ended iteration), linear in the number of frames.
 """
 
 from __future__ import annotations
@@ -109,24 +117,31 @@ def _scores(y: NDArray[np.float64], obs: NDArray[np.bool_], m: NDArray[np.float6
 @register
 @dataclass(frozen=True, kw_only=True)
 class LDS(FillMethod):
-    """Pose space by EM-PCA and learned second-order dynamics, filled by Kalman/RTS (DynaMMo-style).
+    """Learned pose space and second-order dynamics, Kalman/RTS, in the world or the neighbours' frame.
 
     Parameters
     ----------
     variance_share
-        Share of the (scaled) pose variance the components keep.
+        Share of the pose variance the components keep.
     max_components
         Upper bound on the number of components.
     em_iter
-        Most EM-PCA iterations (the pose space).
+        EM-PCA passes over the pose space (1: the complete frames' components only).
     dynamics
-        ``"learned"`` (the fitted transition) or ``"constant_velocity"`` (``kalman``'s model, for
-        comparison).
+        ``"learned"`` (the fitted transition) or ``"constant_velocity"`` (``kalman``'s model).
     ridge
-        Strength of the pull of the learned transition toward constant velocity, as a share of the
-        regressors' mean energy per frame.
+        Pull of the learned transition toward constant velocity, as a share of the regressors'
+        mean energy.
     noise_floor_m
-        Floor of the spread each coordinate is scaled by, metres.
+        Floor of the spread each coordinate is scaled by when ``standardise`` (metres).
+    weight_scale_m
+        ``sigma`` of the nearness weights of the donors' frame (and of ``distance_weights``), metres.
+    standardise
+        Scale every coordinate to unit variance before the pose space (off: it did worse).
+    frame
+        ``"auto"`` (per gap, by a pseudo-gap), ``"world"`` or ``"donors"`` (see the module notes).
+    distance_weights
+        Also weight the coordinates of the pose space by nearness to the gap (off: it did worse).
     edge_correction
         Shift each filled gap to meet the observed samples at its edges.
     min_observed_share
@@ -139,7 +154,8 @@ class LDS(FillMethod):
     """
 
     name = "lds"
-    summary = "linear dynamical system learned from the take: EM-PCA pose space, fitted dynamics, RTS (DynaMMo)"
+    summary = ("linear dynamical system learned from the take (pose space, fitted dynamics, RTS; DynaMMo), "
+               "in the world or the gap neighbours' rigid frame")
     variance_share: float = 0.99
     max_components: int = 16
     em_iter: int = 1
@@ -148,10 +164,8 @@ class LDS(FillMethod):
     noise_floor_m: float = 0.005
     weight_scale_m: float = 0.2
     standardise: bool = False
-    moving_frame: bool = False
     frame: Literal["auto", "world", "donors"] = "auto"
     distance_weights: bool = False
-    rank_rule: Literal["variance", "singular_values"] = "variance"
     edge_correction: bool = True
     min_observed_share: float = 0.5
 
@@ -176,9 +190,7 @@ class LDS(FillMethod):
                     "'learned' or 'constant_velocity'")
         check_param("lds", "frame", self.frame, self.frame in ("auto", "world", "donors"),
                     "'auto', 'world' or 'donors'")
-        check_param("lds", "rank_rule", self.rank_rule, self.rank_rule in ("variance", "singular_values"),
-                    "'variance' or 'singular_values'")
-        for k in ("edge_correction", "standardise", "moving_frame", "distance_weights"):
+        for k in ("edge_correction", "standardise", "distance_weights"):
             check_param("lds", k, getattr(self, k), isinstance(getattr(self, k), bool), "True or False")
 
     def fill_array(self, positions: NDArray[np.float64], time: NDArray[np.float64], /, *,
@@ -289,15 +301,12 @@ class LDS(FillMethod):
 
         ``"donors"``: the weighted rigid motion (Kabsch) of the joints seen in every frame, weighted
         by nearness to the gap (``near``), onto their mean shape, so that what moves rigidly with the
-        gap's neighbours is constant in it; ``"world"``: the camera frame (``moving_frame``: moved
-        with the mean of the joints seen in every frame).
+        gap's neighbours is constant in it; ``"world"``: the camera frame.
         """
         n = pc.shape[0]
-        if not complete.any() or (frame == "world" and not self.moving_frame):
+        if not complete.any() or frame == "world":
             return np.zeros((n, 3)), None
         d = pc[:, complete]
-        if frame == "world":
-            return d.mean(axis=1), None
         w = near[complete] + 1e-6
         w = w / w.sum()
         c = (d * w[None, :, None]).sum(axis=1)
@@ -333,8 +342,7 @@ class LDS(FillMethod):
             _, s, vt = np.linalg.svd(yy - m, full_matrices=False)
             if k == 0:
                 var = s**2
-                crit = s if self.rank_rule == "singular_values" else var
-                k = int(np.searchsorted(np.cumsum(crit), self.variance_share * crit.sum()) + 1)
+                k = int(np.searchsorted(np.cumsum(var), self.variance_share * var.sum()) + 1)
                 k = max(1, min(k, self.max_components, vt.shape[0]))
                 lam = 1e-6 * float(var[0]) / yy.shape[0] + 1e-9
             W = vt[:k].T
