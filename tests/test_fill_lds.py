@@ -124,3 +124,10 @@ def test_gap_edges_meet_the_observed_samples():
     step_out = np.linalg.norm(out[b] - out[b - 1])
     own = np.linalg.norm(np.diff(truth.positions[a - 2:b + 2, 9], axis=0), axis=1).max()
     assert step_in <= 1.5 * own and step_out <= 1.5 * own, (step_in, step_out, own)
+
+
+def test_average_takes_lds_as_a_candidate():
+    from skelfix.filling import average
+
+    assert "lds" in average.CANDIDATES
+    assert "lds" in average._EDGE_MATCHED    # it meets the observed samples at both edges itself

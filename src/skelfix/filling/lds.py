@@ -14,7 +14,8 @@ split into its parts, each fitted on the window it is given:
    joints (Gløersen & Federolf 2016's weights). What moves rigidly with the neighbours is constant
    in that frame, so the linear model below captures a rigid-body fill's information too; on noisy
    trackers the frame's own jitter can cost more than it gains. ``"auto"`` (default) decides per
-   gap from one *pseudo-gap* (same joints and length, beside the gap, hidden;
+   gap from one *pseudo-gap* per gapped joint (observed data beside the gap, of its length, or 3/4
+   or 1/2 of it when that does not fit, as the ``average`` fill does; the placement of
    :func:`skelfix.filling.auto.pseudo_spans`): both frames are fitted with it hidden and the gap
    takes their estimates weighted by 1 / error^2 there (a frame with a tenth of the other's weight
    is dropped and not refitted).
@@ -48,10 +49,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._errors import check_param
+from ..flags import runs
 from ..skeleton import Skeleton
 from . import register
 from ._base import FillMethod, gaps
-from .auto import pseudo_spans
+from .auto import MARGIN
 from .kalman import _update
 
 __all__ = ["LDS"]
@@ -75,6 +77,23 @@ def _edge_fit(est: NDArray[np.float64], src: NDArray[np.float64], time: NDArray[
     w = ((time[a:b] - time[a - 1]) / (time[b] - time[a - 1]))[:, None]
     out: NDArray[np.float64] = est[a:b] + (1 - w) * o0 + w * o1
     return out
+
+
+def _pseudo_gap(observed: NDArray[np.bool_], a: int, b: int) -> list[tuple[int, int]]:
+    """One pseudo-gap ``[(start, stop)]`` beside the gap ``a:b`` of one joint, or ``[]``.
+
+    As :func:`skelfix.filling.auto.pseudo_spans` (``MARGIN`` frames away, the span and its two edge
+    frames observed), before the gap first, then after it; when no span of the gap's length fits
+    (a long gap in a short window), 3/4 and then 1/2 of it.
+    """
+    n = observed.shape[0]
+    m = b - a
+    for L in dict.fromkeys((m, max(3, (3 * m) // 4), max(3, m // 2))):
+        for pa in (a - MARGIN - L, b + MARGIN):
+            pb = pa + L
+            if pa - 1 >= 0 and pb + 1 <= n and observed[pa - 1:pb + 1].all():
+                return [(pa, pb)]
+    return []
 
 
 def _gap_groups(fillable: NDArray[np.bool_]) -> list[NDArray[np.intp]]:
@@ -221,8 +240,12 @@ class LDS(FillMethod):
             # too, both frames fitted once with them hidden, weighted by 1 / error^2 there
             sub = np.zeros_like(fill_c)
             sub[:, group] = fill_c[:, group]
-            gl, spans, _ = pseudo_spans(known[:, cols] & ~fill_c, sub)
-            spans = [sp[:1] for sp in spans]      # one per gap, so the joint keeps most of its data
+            obs_c = known[:, cols] & ~fill_c
+            gl, spans = [], []
+            for j in group:
+                for a, b in runs(fill_c[:, j]):
+                    gl.append((int(j), a, b))
+                    spans.append(_pseudo_gap(obs_c[:, j], a, b))
             pmask = np.zeros_like(fill_c)
             for (j, _, _), sp in zip(gl, spans, strict=True):
                 for pa, pb in sp:
