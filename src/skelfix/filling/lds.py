@@ -232,47 +232,10 @@ class LDS(FillMethod):
         fill_c = fillable[:, cols]
         est = np.full_like(positions, np.nan)
         for group in _gap_groups(fill_c):
-            near = np.exp(-dist[group].min(axis=0) ** 2 / (2 * self.weight_scale_m**2))
-            if self.frame != "auto":
-                est[:, cols[group]] = self._estimate(pc, group, near, self.frame)
+            try:
+                est[:, cols[group]] = self._fill_group(pc, known[:, cols], fill_c, group, dist, time)
+            except np.linalg.LinAlgError:  # a degenerate window: the group's gaps stay missing
                 continue
-            # the frame chosen per gap by pseudo-gaps: same joints and length beside the gap, hidden
-            # too, both frames fitted once with them hidden, weighted by 1 / error^2 there
-            sub = np.zeros_like(fill_c)
-            sub[:, group] = fill_c[:, group]
-            obs_c = known[:, cols] & ~fill_c
-            gl, spans = [], []
-            for j in group:
-                for a, b in runs(fill_c[:, j]):
-                    gl.append((int(j), a, b))
-                    spans.append(_pseudo_gap(obs_c[:, j], a, b))
-            pmask = np.zeros_like(fill_c)
-            for (j, _, _), sp in zip(gl, spans, strict=True):
-                for pa, pb in sp:
-                    pmask[pa:pb, j] = True
-            if not pmask.any():
-                est[:, cols[group]] = self._estimate(pc, group, near, "world")
-                continue
-            hidden = np.array(pc, copy=True)
-            hidden[pmask] = np.nan
-            errs = []
-            for frame in ("world", "donors"):
-                r_ = self._estimate(hidden, group, near, frame)
-                full = np.full((n, cols.size, 3), np.nan)
-                full[:, group] = r_
-                e = []
-                for (j, _, _), sp in zip(gl, spans, strict=True):
-                    for pa, pb in sp:
-                        seg = _edge_fit(full[:, j], pc[:, j], time, pa, pb)
-                        e.append(np.linalg.norm(seg - pc[pa:pb, j], axis=1).mean())
-                errs.append(float(np.mean(e)) if e and np.isfinite(e).all() else np.inf)
-            w = 1.0 / np.maximum(np.array(errs), 1e-9) ** 2
-            if not np.isfinite(errs).any():
-                w = np.array([1.0, 0.0])
-            w = np.where(w >= 0.1 * w.max(), w, 0.0)      # a clear loser is not refitted
-            w = w / w.sum()
-            est[:, cols[group]] = sum(wi * self._estimate(pc, group, near, frame)
-                                      for wi, frame in zip(w, ("world", "donors"), strict=True) if wi > 0)
         src = np.array(positions, copy=True)
         for g in gaps(fillable):
             if not use[g.joint]:
@@ -283,6 +246,52 @@ class LDS(FillMethod):
             else:
                 out[g.start:g.stop, g.joint] = est[g.start:g.stop, g.joint]
         return out
+
+    def _fill_group(self, pc: NDArray[np.float64], known: NDArray[np.bool_], fill_c: NDArray[np.bool_],
+                    group: NDArray[np.intp], dist: NDArray[np.float64], time: NDArray[np.float64]
+                    ) -> NDArray[np.float64]:
+        """The estimate ``(n, len(group), 3)`` of one group of joints whose gaps overlap."""
+        n, nc = pc.shape[:2]
+        near = np.exp(-dist[group].min(axis=0) ** 2 / (2 * self.weight_scale_m**2))
+        if self.frame != "auto":
+            return self._estimate(pc, group, near, self.frame)
+        # the frame chosen per gap by pseudo-gaps beside it, hidden too: both frames fitted once
+        # with them hidden, weighted by 1 / error^2 there
+        obs_c = known & ~fill_c
+        gl: list[tuple[int, int, int]] = []
+        spans: list[list[tuple[int, int]]] = []
+        for j in group:
+            for a, b in runs(fill_c[:, j]):
+                gl.append((int(j), a, b))
+                spans.append(_pseudo_gap(obs_c[:, j], a, b))
+        pmask = np.zeros_like(fill_c)
+        for (j, _, _), sp in zip(gl, spans, strict=True):
+            for pa, pb in sp:
+                pmask[pa:pb, j] = True
+        if not pmask.any():
+            return self._estimate(pc, group, near, "world")
+        hidden = np.array(pc, copy=True)
+        hidden[pmask] = np.nan
+        errs = []
+        for frame in ("world", "donors"):
+            full = np.full((n, nc, 3), np.nan)
+            full[:, group] = self._estimate(hidden, group, near, frame)
+            e = []
+            for (j, _, _), sp in zip(gl, spans, strict=True):
+                for pa, pb in sp:
+                    seg = _edge_fit(full[:, j], pc[:, j], time, pa, pb)
+                    e.append(np.linalg.norm(seg - pc[pa:pb, j], axis=1).mean())
+            errs.append(float(np.mean(e)) if e and np.isfinite(e).all() else np.inf)
+        w = 1.0 / np.maximum(np.array(errs), 1e-9) ** 2
+        if not np.isfinite(errs).any():
+            w = np.array([1.0, 0.0])
+        w = np.where(w >= 0.1 * w.max(), w, 0.0)      # a clear loser is not refitted
+        w = w / w.sum()
+        rec = np.zeros((n, group.size, 3))
+        for wi, frame in zip(w, ("world", "donors"), strict=True):
+            if wi > 0:
+                rec += wi * self._estimate(pc, group, near, frame)
+        return rec
 
     def _estimate(self, pc: NDArray[np.float64], group: NDArray[np.intp], near: NDArray[np.float64],
                   frame: str) -> NDArray[np.float64]:
