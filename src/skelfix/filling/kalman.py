@@ -49,6 +49,33 @@ def _update(m: NDArray[np.float64], P: NDArray[np.float64], Wo: NDArray[np.float
     return m + Pk @ sol[:, 0], P - Pk @ sol[:, 1:]
 
 
+def rts_smooth(F: NDArray[np.float64], Q: NDArray[np.float64], W: NDArray[np.float64],
+               yc: NDArray[np.float64], obs: NDArray[np.bool_], m: NDArray[np.float64],
+               P: NDArray[np.float64], r: float) -> NDArray[np.float64]:
+    """Kalman filter + Rauch-Tung-Striebel smoother: the smoothed states ``(n, d)``.
+
+    State ``s_t`` (``d``), transition ``s_t = F s_{t-1} + noise(Q)``, observation of the coordinates
+    ``obs[t]`` of ``yc[t] = W s_t[:k] + noise(r I)`` (``k`` = ``W``'s columns; a frame with none
+    observed is a pure prediction); ``m``, ``P`` the first frame's prior. Shared by ``kalman`` and
+    ``lds``.
+    """
+    n, d2 = yc.shape[0], F.shape[0]
+    ms, Ps, mp, Pp = np.zeros((n, d2)), np.zeros((n, d2, d2)), np.zeros((n, d2)), np.zeros((n, d2, d2))
+    for t in range(n):
+        if t > 0:
+            m, P = F @ m, F @ P @ F.T + Q
+        mp[t], Pp[t] = m, P
+        o = obs[t]
+        if o.any():
+            m, P = _update(m, P, W[o], yc[t, o], r)
+        ms[t], Ps[t] = m, P
+    for t in range(n - 2, -1, -1):
+        C = np.linalg.solve(Pp[t + 1].T, (Ps[t] @ F.T).T).T
+        ms[t] = ms[t] + C @ (ms[t + 1] - mp[t + 1])
+        Ps[t] = Ps[t] + C @ (Ps[t + 1] - Pp[t + 1]) @ C.T
+    return ms
+
+
 @register
 @dataclass(frozen=True, kw_only=True)
 class Kalman(FillMethod):
@@ -143,20 +170,7 @@ class Kalman(FillMethod):
         Q[k:, k:] = np.diag(q * dt**2)
         m = np.zeros(d2)
         P = np.diag(np.concatenate([var[:k], var[:k] / dt**2]))
-        obs = np.isfinite(x)
-        ms, Ps, mp, Pp = np.zeros((n, d2)), np.zeros((n, d2, d2)), np.zeros((n, d2)), np.zeros((n, d2, d2))
-        for t in range(n):
-            if t > 0:
-                m, P = F @ m, F @ P @ F.T + Q
-            mp[t], Pp[t] = m, P
-            o = obs[t]
-            if o.any():
-                m, P = _update(m, P, W[o], x[t, o] - mu[o], r)
-            ms[t], Ps[t] = m, P
-        for t in range(n - 2, -1, -1):
-            C = np.linalg.solve(Pp[t + 1].T, (Ps[t] @ F.T).T).T
-            ms[t] = ms[t] + C @ (ms[t + 1] - mp[t + 1])
-            Ps[t] = Ps[t] + C @ (Ps[t + 1] - Pp[t + 1]) @ C.T
+        ms = rts_smooth(F, Q, W, x - mu, np.isfinite(x), m, P, r)
         rec = (mu + ms[:, :k] @ W.T).reshape(n, cols.size, 3)
         est = np.full_like(positions, np.nan)
         est[:, cols] = rec

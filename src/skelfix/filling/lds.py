@@ -54,7 +54,7 @@ from ..skeleton import Skeleton
 from . import register
 from ._base import FillMethod, gaps
 from .auto import MARGIN
-from .kalman import _update
+from .kalman import rts_smooth
 
 __all__ = ["LDS"]
 
@@ -420,23 +420,7 @@ class LDS(FillMethod):
         F, Qa = self._transition(z)
         G = np.vstack([np.eye(k), np.eye(k)])
         Q = G @ Qa @ G.T
-        d2 = 2 * k
         x0 = np.concatenate([z[0], z[1] - z[0]])
         P = np.diag(np.concatenate([z.var(axis=0), np.diff(z, axis=0).var(axis=0)]) + 1e-9)
-        mst = x0
-        yc = y - m
-        ms, Ps = np.zeros((n, d2)), np.zeros((n, d2, d2))
-        mp, Pp = np.zeros((n, d2)), np.zeros((n, d2, d2))
-        for t in range(n):
-            if t > 0:
-                mst, P = F @ mst, F @ P @ F.T + Q
-            mp[t], Pp[t] = mst, P
-            o = obs[t]
-            if o.any():
-                mst, P = _update(mst, P, W[o], yc[t, o], r)
-            ms[t], Ps[t] = mst, P
-        for t in range(n - 2, -1, -1):
-            C = np.linalg.solve(Pp[t + 1].T, (Ps[t] @ F.T).T).T
-            ms[t] = ms[t] + C @ (ms[t + 1] - mp[t + 1])
-            Ps[t] = Ps[t] + C @ (Ps[t + 1] - Pp[t + 1]) @ C.T
+        ms = rts_smooth(F, Q, W, y - m, obs, x0, P, r)
         return ms[:, :k]
