@@ -51,6 +51,45 @@ def _update(m: NDArray[np.float64], P: NDArray[np.float64], Wo: NDArray[np.float
     return m + Pk @ sol[:, 0], P - Pk @ sol[:, 1:]
 
 
+def rts_smooth(F: NDArray[np.float64], Q: NDArray[np.float64], W: NDArray[np.float64],
+               yc: NDArray[np.float64], obs: NDArray[np.bool_], m: NDArray[np.float64],
+               P: NDArray[np.float64], r: float) -> NDArray[np.float64]:
+    """Kalman filter + Rauch-Tung-Striebel smoother: the smoothed states ``(n, d)``.
+
+    State ``s_t`` (``d``), transition ``s_t = F s_{t-1} + noise(Q)``, observation of the coordinates
+    ``obs[t]`` of ``yc[t] = W s_t[:k] + noise(r I)`` (``k`` = ``W``'s columns; a frame with none
+    observed is a pure prediction); ``m``, ``P`` the first frame's prior. Shared by ``kalman`` and
+    ``lds``.
+    """
+    n, d2 = yc.shape[0], F.shape[0]
+    full: NDArray[np.bool_] = np.asarray(obs.all(axis=1), dtype=bool)
+    none: NDArray[np.bool_] = np.asarray(~obs.any(axis=1), dtype=bool)
+    G_full = W.T @ W
+    ms, Ps, mp, Pp = np.zeros((n, d2)), np.zeros((n, d2, d2)), np.zeros((n, d2)), np.zeros((n, d2, d2))
+    FT = F.T
+    for t in range(n):
+        if t > 0:
+            m, P = F @ m, F @ P @ FT + Q
+        mp[t], Pp[t] = m, P
+        if full[t]:
+            m, P = _update(m, P, W, yc[t], r, G_full)
+        elif not none[t]:
+            o = obs[t]
+            m, P = _update(m, P, W[o], yc[t, o], r)
+        ms[t], Ps[t] = m, P
+    # RTS backward pass: the gains C_t = Ps_t F^T Pp_{t+1}^-1 do not depend on the smoothed
+    # values, so they are solved in batches; only the means are carried back (the smoothed
+    # covariances are not needed for the estimate)
+    step = 2048
+    for hi in range(n - 1, 0, -step):
+        lo = max(0, hi - step)
+        # C_t^T = Pp_{t+1}^-T (Ps_t F^T)^T, for t = lo .. hi-1
+        Ct = np.linalg.solve(np.swapaxes(Pp[lo + 1:hi + 1], 1, 2), np.swapaxes(Ps[lo:hi] @ FT, 1, 2))
+        for t in range(hi - 1, lo - 1, -1):
+            ms[t] = ms[t] + (ms[t + 1] - mp[t + 1]) @ Ct[t - lo]
+    return ms
+
+
 @register
 @dataclass(frozen=True, kw_only=True)
 class Kalman(FillMethod):
@@ -145,33 +184,7 @@ class Kalman(FillMethod):
         Q[k:, k:] = np.diag(q * dt**2)
         m = np.zeros(d2)
         P = np.diag(np.concatenate([var[:k], var[:k] / dt**2]))
-        obs = np.isfinite(x)
-        full: NDArray[np.bool_] = np.asarray(obs.all(axis=1), dtype=bool)
-        none: NDArray[np.bool_] = np.asarray(~obs.any(axis=1), dtype=bool)
-        G_full = W.T @ W
-        xc_all = x - mu
-        ms, Ps, mp, Pp = np.zeros((n, d2)), np.zeros((n, d2, d2)), np.zeros((n, d2)), np.zeros((n, d2, d2))
-        FT = F.T
-        for t in range(n):
-            if t > 0:
-                m, P = F @ m, F @ P @ FT + Q
-            mp[t], Pp[t] = m, P
-            if full[t]:
-                m, P = _update(m, P, W, xc_all[t], r, G_full)
-            elif not none[t]:
-                o = obs[t]
-                m, P = _update(m, P, W[o], xc_all[t, o], r)
-            ms[t], Ps[t] = m, P
-        # RTS backward pass: the gains C_t = Ps_t F^T Pp_{t+1}^-1 do not depend on the smoothed
-        # values, so they are solved in batches; only the means are carried back (the smoothed
-        # covariances are not needed for the estimate)
-        step = 2048
-        for hi in range(n - 1, 0, -step):
-            lo = max(0, hi - step)
-            # C_t^T = Pp_{t+1}^-T (Ps_t F^T)^T, for t = lo .. hi-1
-            Ct = np.linalg.solve(np.swapaxes(Pp[lo + 1:hi + 1], 1, 2), np.swapaxes(Ps[lo:hi] @ FT, 1, 2))
-            for t in range(hi - 1, lo - 1, -1):
-                ms[t] = ms[t] + (ms[t + 1] - mp[t + 1]) @ Ct[t - lo]
+        ms = rts_smooth(F, Q, W, x - mu, np.isfinite(x), m, P, r)
         rec = (mu + ms[:, :k] @ W.T).reshape(n, cols.size, 3)
         est = np.full_like(positions, np.nan)
         est[:, cols] = rec
