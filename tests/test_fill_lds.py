@@ -126,8 +126,17 @@ def test_gap_edges_meet_the_observed_samples():
     assert step_in <= 1.5 * own and step_out <= 1.5 * own, (step_in, step_out, own)
 
 
-def test_average_takes_lds_as_a_candidate():
+def test_average_takes_lds_when_asked():
+    """Not a default candidate (its cost), but named in ``candidates`` it joins and wins its gap."""
     from skelfix.filling import average
+    from skelfix.filling.average import Average
 
-    assert "lds" in average.CANDIDATES
+    assert "lds" not in average.CANDIDATES
     assert "lds" in average._EDGE_MATCHED    # it meets the observed samples at both edges itself
+    truth = _lds_take(seed=2)
+    joints, a, b = [7], 90, 120
+    m = _with_gap(truth, joints, a, b)
+    e_avg = _err_mm(fill(m, method=Average(candidates=("linear", "lds")), max_gap_s=None),
+                    truth, joints, a, b)
+    e_lin = _err_mm(fill(m, method="linear", max_gap_s=None), truth, joints, a, b)
+    assert e_avg < 0.2 * e_lin, (e_avg, e_lin)

@@ -52,10 +52,12 @@ from .auto import MARGIN, pseudo_spans
 __all__ = ["Average", "CANDIDATES"]
 
 #: the default candidates, in run order; a name that is not registered is skipped (so a method
-#: registered later, e.g. a learned motion prior ``"prior"``, joins by being listed here)
+#: registered later, e.g. a learned motion prior ``"prior"``, joins by being listed here).
+#: ``"lds"`` (filling/lds.py) is not in the default: with it the 10-minute walk costs 67.7 s of CPU
+#: against 11.6-12.9 s without (dsra 2.5-3.0 s, same run, one core) for 1-3 % on long gaps (draw A);
+#: pass ``candidates=(*CANDIDATES, "lds")`` to use it
 CANDIDATES: tuple[str, ...] = ("dsra", "pchip", "spline", "linear", "kalman", "pca", "rigid",
-                               "pattern", "prior",
-                               "lds")  # fill-dyn: learned pose space + dynamics (filling/lds.py)
+                               "pattern", "prior")
 #: candidates run on the whole take in one call (cheap, and local by construction)
 _LOCAL = frozenset({"dsra", "linear", "pchip", "spline", "static", "dynamic"})
 #: candidates run on the whole take in one call although they are not local: their cost is mostly
