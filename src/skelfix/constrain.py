@@ -22,7 +22,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._errors import check_param
-from .calibrate import median_bone_lengths
 from .motion import Motion, observed_mask
 from .skeleton import Skeleton
 
@@ -103,8 +102,24 @@ def project_bone_lengths(
     ndarray
         A new array; samples not ``movable`` are bit-identical.
     """
-    out = np.array(positions, dtype=np.float64, copy=True)
+    return _project(np.array(positions, dtype=np.float64, copy=True), movable, skeleton, lengths,
+                    tolerance)[0]
+
+
+def _project(
+    out: NDArray[np.float64],
+    movable: NDArray[np.bool_],
+    skeleton: Skeleton,
+    lengths: NDArray[np.float64],
+    tolerance: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.float64], int]:
+    """:func:`project_bone_lengths` in place on ``out``; also returns how many samples moved.
+
+    Each joint's samples are written once (root outward, from its parent's corrected position), so
+    the values replaced are the input's and the count is the one a comparison with a copy gives.
+    """
     n, nj = out.shape[:2]
+    n_moved = 0
     lf = _as_frames(lengths, n, nj)
     tol = None if tolerance is None else _as_frames(tolerance, n, nj)
 
@@ -202,8 +217,9 @@ def project_bone_lengths(
                     cnt += use
                 y = acc / cnt[:, None]
             new[multi] = _capped(x0, y, cap)
+        n_moved += int(((new != x) & ~(np.isnan(new) & np.isnan(x))).any(axis=1).sum())
         out[rows, j] = new
-    return out
+    return out, n_moved
 
 
 def _stat_rows(n: int) -> NDArray[np.intp]:
@@ -365,10 +381,13 @@ def length_targets(
     taus = taus * dt
     idx = np.arange(n)[:, None]
     # per bone, the last and the next frame where both ends are fixed (the span's edges)
-    prev_all = np.maximum.accumulate(np.where(known, idx, -1), axis=0)
-    next_all = np.minimum.accumulate(np.where(known, idx, n)[::-1], axis=0)[::-1]
+    # (one bone at a time: no (n_frames, n_bones) index arrays on a long take)
     rows, k = np.nonzero(affected)
-    prev, nxt = prev_all[rows, k], next_all[rows, k]
+    prev, nxt = np.empty(rows.size, dtype=idx.dtype), np.empty(rows.size, dtype=idx.dtype)
+    for kk in np.unique(k):
+        sel = np.flatnonzero(k == kk)
+        prev[sel] = np.maximum.accumulate(np.where(known[:, kk], idx[:, 0], -1))[rows[sel]]
+        nxt[sel] = np.minimum.accumulate(np.where(known[:, kk], idx[:, 0], n)[::-1])[::-1][rows[sel]]
     mu = cal[bones[k]]
     tau = taus[k]
     has_a, has_b = prev >= 0, nxt < n
@@ -408,9 +427,19 @@ def length_targets(
 
 def unfilled_lengths(motion: Motion) -> NDArray[np.float64]:
     """:func:`skelfix.calibrate.bone_lengths` over the observed samples skelfix did not write."""
-    pos = np.array(motion.positions, copy=True)
-    pos[~observed_mask(motion) | np.asarray(motion.filled)] = np.nan
-    return median_bone_lengths(pos, motion.skeleton.parents)
+    pos = motion.positions
+    use = observed_mask(motion) & ~np.asarray(motion.filled)
+    out = np.full(motion.n_joints, np.nan)
+    # one bone at a time (no copy of the positions); the same values, in the same (n, 1) layout,
+    # as calibrate.median_bone_lengths on a copy with the other samples set to NaN
+    for c, p in enumerate(motion.skeleton.parents):
+        if p < 0:
+            continue
+        col = np.linalg.norm(pos[:, c] - pos[:, p], axis=1)
+        col[~(use[:, c] & use[:, p])] = np.nan
+        if np.isfinite(col).any():
+            out[c] = np.nanmedian(col[:, None], axis=0)[0]
+    return out
 
 
 def bone_lengths(
@@ -420,6 +449,7 @@ def bone_lengths(
     lengths: NDArray[np.float64] | None = None,
     only_filled: bool = True,
     targets: str = "edges",
+    in_place: bool = False,
 ) -> Motion:
     """Put the filled samples of ``motion`` at plausible bone lengths (see :func:`length_targets`).
 
@@ -440,6 +470,11 @@ def bone_lengths(
         no step where the span meets observed data. ``"calibrated"``: every filled sample is put
         at ``lengths`` (the stage before skelfix 0.x; steps at the edges where the tracker's
         lengths drift).
+    in_place
+        Write the result into ``motion``'s own positions array instead of a copy (no second
+        take-sized array on a long take). Only for a caller that made ``motion`` itself and holds
+        the only reference to it, such as :func:`skelfix.repair` with the fill's fresh output:
+        ``motion`` must not be used afterwards. Falls back to a copy when the array is a view.
 
     Returns
     -------
@@ -470,10 +505,18 @@ def bone_lengths(
                 f"an array of shape ({motion.n_joints},)")
     filled = np.asarray(motion.filled, dtype=bool)
     movable = filled if only_filled else np.ones(filled.shape, dtype=bool)
-    out = constrain_array(motion.positions, movable, motion.skeleton, lengths, motion.time,
-                          targets=targets)
-    before = motion.positions
-    moved = int(((out != before) & ~(np.isnan(out) & np.isnan(before))).any(axis=2).sum())
+    check_param("bone_lengths", "in_place", in_place, isinstance(in_place, bool), "a bool")
+    pos = motion.positions
+    if in_place and pos.flags.owndata and pos.dtype == np.float64:
+        pos.setflags(write=True)   # the caller's own array (see in_place)
+    else:
+        pos = np.array(pos, dtype=np.float64, copy=True)
+    if targets == "edges":
+        goal, band = length_targets(pos, movable, motion.skeleton, lengths, motion.time)
+        out, moved = _project(pos, movable, motion.skeleton, goal, band)
+        del goal, band
+    else:
+        out, moved = _project(pos, movable, motion.skeleton, lengths)
     out.setflags(write=False)  # ours alone: the new Motion shares it instead of copying
     return motion.replace(positions=out, op="constrain",
                           params={"constraint": "bone_lengths", "only_filled": only_filled,

@@ -8,8 +8,8 @@ otherwise.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -92,33 +92,36 @@ def expected_errors(
     pos = np.asarray(masked.positions)
     n, nj = pos.shape[:2]
     gaps_, spans, pseudo = pseudo_spans(~np.isnan(pos[..., 0]), np.asarray(wrote, dtype=bool))
-    err_frame = np.full((n, nj), np.nan)
+    # per joint, contiguous: the error of every measured pseudo-gap frame
+    err_t = np.full((nj, n), np.nan)
     if pseudo.any():
-        # (memory: at most three take-sized arrays beside ``pos`` at any time, see docs/benchmarks.md)
+        # (memory: at most two take-sized arrays beside ``pos`` at any time, see docs/benchmarks.md:
+        # the method gets the hidden copy itself, and the constraint works in place on its fill)
         hid = np.array(pos, copy=True)
         hid[pseudo] = np.nan
-        est = np.asarray(method.fill_array(np.array(hid, copy=True), masked.time,
-                                           fillable=pseudo, skeleton=masked.skeleton),
+        est = np.asarray(method.fill_array(hid, masked.time, fillable=pseudo, skeleton=masked.skeleton),
                          dtype=np.float64)
+        del hid   # the method may have written into it: the hidden values are pos with NaN at pseudo
         ok = pseudo & np.isfinite(est).all(axis=2)
         if constrain and ok.any():
             if not est.flags.writeable or not est.flags.owndata:
                 est = est.copy()
-            np.copyto(est, hid, where=~ok[..., None])
-            del hid
+            np.copyto(est, pos, where=~ok[..., None])
+            est[pseudo & ~ok] = np.nan
             est.setflags(write=False)
             tmp = masked.replace(positions=est, filled=np.asarray(masked.filled) | ok, op="pseudo_fill",
                                  params={})
             del est
-            est = np.asarray(bone_lengths(tmp, lengths=lengths).positions)
+            est = np.asarray(bone_lengths(tmp, lengths=lengths, in_place=True).positions)
             del tmp
-        err_frame[ok] = np.linalg.norm(est[ok] - pos[ok], axis=1)
+        fi, ji = np.nonzero(ok)
+        err_t[ji, fi] = np.linalg.norm(est[fi, ji] - pos[fi, ji], axis=1)
+        del est
     out: list[dict[str, Any]] = []
     measured: list[tuple[int, int, float]] = []   # joint, length, error (m) per pseudo-gap
     own: list[list[float]] = []
-    # per joint, contiguous; cumulative count of unmeasured frames (a span is complete when 0)
-    err_t = np.ascontiguousarray(err_frame.T)
-    n_bad = np.zeros((nj, n + 1), dtype=np.int64)
+    # cumulative count of unmeasured frames per joint (a span is complete when 0)
+    n_bad = np.zeros((nj, n + 1), dtype=np.int32 if n < 2**31 - 1 else np.int64)
     np.cumsum(~np.isfinite(err_t), axis=1, out=n_bad[:, 1:])
     for (j, _a, _b), mine in zip(gaps_, spans, strict=True):
         es = []
@@ -172,6 +175,20 @@ def _reasons(reasons: str | Iterable[str] | None, motion: Motion) -> tuple[str, 
 
 def _detect(motion: Motion, reasons: tuple[str, ...], options: Mapping[str, Any]) -> Flags:
     return detect.find_problems(motion, reasons=list(reasons), **dict(options))
+
+
+def _set_aside(filled: Motion, wrote: NDArray[np.bool_]) -> Callable[[Motion], Motion]:
+    """Hold the fill's output as the values it ``wrote`` only; the function returned rebuilds it
+    from the motion the fill saw (a fill changes nothing else), bit for bit, as a Motion of its own."""
+    values = np.asarray(filled.positions)[wrote]
+    shell = {f.name: getattr(filled, f.name) for f in fields(filled) if f.name != "positions"}
+
+    def rebuild(masked: Motion) -> Motion:
+        pos = np.array(masked.positions, copy=True)
+        pos[wrote] = values
+        pos.setflags(write=False)  # ours alone: the Motion shares it
+        return Motion(positions=pos, **shell)
+    return rebuild
 
 
 @dataclass(frozen=True)
@@ -245,10 +262,17 @@ def run_stages(
     lengths = None
     if constrain and wrote.any():
         lengths = unfilled_lengths(out)   # computed once, shared with the pseudo-gap pass
-        out = bone_lengths(out, lengths=lengths)
     if expected_error and wrote.any():
+        # (memory on long takes: the pass needs only the masked motion, so the fill's output waits
+        # as the values it wrote and is rebuilt after it, see _set_aside)
+        rebuild = _set_aside(out, wrote)
+        del out
         for e in expected_errors(masked_motion, wrote, fm, constrain=constrain, lengths=lengths):
             expected[(e["joint"], e["start"])] = e
+        out = rebuild(masked_motion)
+    del masked_motion
+    if constrain and wrote.any():
+        out = bone_lengths(out, lengths=lengths, in_place=True)   # the fill's output is ours alone
     smooth_name = None
     if smooth is not None:
         out = _smooth(out, method=smooth, only_filled=smooth_only_filled,

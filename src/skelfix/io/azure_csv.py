@@ -31,8 +31,8 @@ Dropped sensor frames keep their real time stamps: no frames are invented.
 
 from __future__ import annotations
 
-import gzip
 import re
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -347,11 +347,12 @@ def read_orientations(path: str | Path, /, *, body_id: int | None = None) -> NDA
     return q[sel]
 
 
-def _levels(conf: NDArray[np.float64] | None, pos: NDArray[np.float64]) -> NDArray[np.int64]:
-    if conf is None:
-        lv = np.full(pos.shape[:2], 2, dtype=np.int64)
-    else:
-        lv = np.where(conf >= 0.75, 2, np.where(conf >= 0.25, 1, 0)).astype(np.int64)
+def _levels(conf: NDArray[np.float64] | None, pos: NDArray[np.float64]) -> NDArray[np.int8]:
+    # int8, filled in place: no take-sized int64 temporaries on a long take
+    lv = np.full(pos.shape[:2], 2, dtype=np.int8)
+    if conf is not None:
+        lv[conf < 0.75] = 1
+        lv[conf < 0.25] = 0
     lv[np.isnan(pos[..., 0])] = 0
     return lv
 
@@ -360,12 +361,39 @@ def _fmt(v: float) -> str:
     return "nan" if v != v else f"{v:.6f}"
 
 
+#: lines per block of the streaming writer
+_BLOCK = 4096
+
+
+def _lines(motions: Sequence[Motion], bids: Sequence[Any], has_conf: bool) -> Any:
+    """The data lines, a block at a time, ordered by time stamp then body (as a stable sort)."""
+    ts = [np.rint(m.time * 1e6).astype(np.int64) for m in motions]
+    lvs = [_levels(m.confidence, m.positions) for m in motions]
+    key_t = np.concatenate(ts) if ts else np.zeros(0, dtype=np.int64)
+    key_k = np.concatenate([np.full(m.n_frames, k) for k, m in enumerate(motions)])
+    key_f = np.concatenate([np.arange(m.n_frames) for m in motions])
+    order = np.lexsort((key_k, key_t))   # stable: frames of one body keep their order
+    for a in range(0, order.size, _BLOCK):
+        out = []
+        for r in order[a:a + _BLOCK]:
+            k, fi = int(key_k[r]), int(key_f[r])
+            m, lv = motions[k], lvs[k]
+            mm = m.positions[fi] * 1000.0
+            parts = [str(int(ts[k][fi])), str(bids[k])]
+            for ji in range(m.n_joints):
+                if has_conf:
+                    parts.append(str(int(lv[fi, ji])))
+                parts += [_fmt(float(mm[ji, 0])), _fmt(float(mm[ji, 1])), _fmt(float(mm[ji, 2]))]
+            out.append(";".join(parts) + "\n")
+        yield "".join(out)
+
+
 def write_azure_csv(motion: Motion | Sequence[Motion], path: str | Path, /) -> None:
     """Write the Azure Kinect semicolon CSV layout (mm, confidence levels 0/1/2, µs time stamps).
 
     Several motions are written as several bodies (``body_idx`` from ``meta['body_id']``, else
     1, 2, ...), interleaved by time. Missing joints are written as ``nan`` with level 0. A
-    ``.gz`` suffix writes gzip.
+    ``.gz`` suffix writes gzip. The lines are streamed to the file a block at a time.
     """
     p = Path(path)
     motions = [motion] if isinstance(motion, Motion) else list(motion)
@@ -377,8 +405,8 @@ def write_azure_csv(motion: Motion | Sequence[Motion], path: str | Path, /) -> N
     has_conf = sk.name == "azure_kinect" or any(m.confidence is not None for m in motions)
     for j in sk.joints:
         header += ([f"{j} (c)"] if has_conf else []) + [f"{j} (x)", f"{j} (y)", f"{j} (z)"]
-    rows: list[tuple[int, int, str]] = []
     used: set[Any] = set()
+    bids = []
     for k, m in enumerate(motions):
         bid = m.meta.get("body_id")
         if bid is None or bid in used:
@@ -386,24 +414,21 @@ def write_azure_csv(motion: Motion | Sequence[Motion], path: str | Path, /) -> N
             while bid in used:
                 bid += 1
         used.add(bid)
-        lv = _levels(m.confidence, m.positions)
-        mm = m.positions * 1000.0
-        ts = np.rint(m.time * 1e6).astype(np.int64)
-        for fi in range(m.n_frames):
-            parts = [str(int(ts[fi])), str(bid)]
-            for ji in range(m.n_joints):
-                if has_conf:
-                    parts.append(str(int(lv[fi, ji])))
-                parts += [_fmt(float(mm[fi, ji, 0])), _fmt(float(mm[fi, ji, 1])), _fmt(float(mm[fi, ji, 2]))]
-            rows.append((int(ts[fi]), k, ";".join(parts)))
-    rows.sort(key=lambda r: (r[0], r[1]))
-    text = ";".join(header) + "\n" + "".join(r[2] + "\n" for r in rows)
+        bids.append(bid)
+    head = ";".join(header) + "\n"
     if p.name.lower().endswith(".gz"):
+        # the bytes of gzip.compress(text, mtime=0) (zlib's gzip stream, level 9), streamed
+        z = zlib.compressobj(9, zlib.DEFLATED, 31)
         with atomic_write(p, "wb") as fb:
-            fb.write(gzip.compress(text.encode("ascii"), mtime=0))
+            fb.write(z.compress(head.encode("ascii")))
+            for block in _lines(motions, bids, has_conf):
+                fb.write(z.compress(block.encode("ascii")))
+            fb.write(z.flush())
     else:
         with atomic_write(p, "w", encoding="ascii", newline="") as fh:
-            fh.write(text)
+            fh.write(head)
+            for block in _lines(motions, bids, has_conf):
+                fh.write(block)
 
 
 register(FormatSpec(

@@ -198,25 +198,31 @@ def write_generic_csv(motion: Motion | Sequence[Motion], path: str | Path, /) ->
     filled, unrep = np.asarray(motion.filled), np.asarray(motion.unrepaired)
     status = None
     if filled.any() or unrep.any():   # the flags of a repair: one _status column per joint
-        status = np.where(unrep, 2, np.where(filled, 1, 0))
+        status = np.zeros(filled.shape, dtype=np.int8)
+        status[filled] = 1
+        status[unrep] = 2
     head = ["time_s"]
     for j in motion.joints:
         head += [f"{j}_x", f"{j}_y", f"{j}_z"] + ([f"{j}_conf"] if motion.confidence is not None else [])
         head += [f"{j}_status"] if status is not None else []
-    out = [tag + "\n", ",".join(head) + "\n"]
     pos = motion.positions
     conf = motion.confidence
-    for fi in range(motion.n_frames):
-        cells = [repr(float(motion.time[fi]))]
-        for ji in range(motion.n_joints):
-            x, y, z = pos[fi, ji]
-            cells += ["", "", ""] if x != x else [repr(float(x)), repr(float(y)), repr(float(z))]
-            if conf is not None:
-                cells.append(repr(float(conf[fi, ji])))
-            if status is not None:
-                cells.append(_STATUS_TXT[status[fi, ji]])
-        out.append(",".join(cells) + "\n")
     with atomic_write(p, "w", encoding="utf-8", newline="") as fh:
+        fh.write(tag + "\n" + ",".join(head) + "\n")
+        out: list[str] = []
+        for fi in range(motion.n_frames):   # streamed a block of lines at a time (long takes)
+            cells = [repr(float(motion.time[fi]))]
+            for ji in range(motion.n_joints):
+                x, y, z = pos[fi, ji]
+                cells += ["", "", ""] if x != x else [repr(float(x)), repr(float(y)), repr(float(z))]
+                if conf is not None:
+                    cells.append(repr(float(conf[fi, ji])))
+                if status is not None:
+                    cells.append(_STATUS_TXT[status[fi, ji]])
+            out.append(",".join(cells) + "\n")
+            if len(out) == 4096:
+                fh.writelines(out)
+                out.clear()
         fh.writelines(out)
 
 
