@@ -55,6 +55,7 @@ def expected_errors(
     *,
     constrain: bool = True,
     lengths: NDArray[np.float64] | None = None,
+    source: Motion | None = None,
 ) -> list[dict[str, Any]]:
     """Expected error of every filled run, measured by filling pseudo-gaps cut beside it.
 
@@ -79,6 +80,11 @@ def expected_errors(
         Apply :func:`skelfix.constrain.bone_lengths` to the pseudo-gap fills as :func:`repair` does.
     lengths
         Calibrated bone lengths for the constraint (default: from ``masked``'s observed samples).
+    source
+        The motion ``masked`` was made from by setting samples to NaN (:func:`skelfix.detect.mask`),
+        for a caller that made ``masked`` for this call alone: the pseudo-gaps are then hidden in
+        ``masked``'s own positions array, which is overwritten (no copy of a long take), and the
+        hidden values are read from ``source``. The result is the same.
 
     Returns
     -------
@@ -91,23 +97,32 @@ def expected_errors(
     """
     pos = np.asarray(masked.positions)
     n, nj = pos.shape[:2]
-    gaps_, spans, pseudo = pseudo_spans(~np.isnan(pos[..., 0]), np.asarray(wrote, dtype=bool))
-    # per joint, contiguous: the error of every measured pseudo-gap frame
-    err_t = np.full((nj, n), np.nan)
+    present = ~np.isnan(pos[..., 0])
+    gaps_, spans, pseudo = pseudo_spans(present, np.asarray(wrote, dtype=bool))
+    # where the values of ``masked`` are read (the same wherever ``present``)
+    consume = source is not None and pos.flags.owndata and not np.shares_memory(pos, source.positions)
+    truth = np.asarray(source.positions) if consume and source is not None else pos
+    vals = np.zeros(0)
+    fi = ji = np.zeros(0, dtype=np.intp)
     if pseudo.any():
-        # (memory: at most two take-sized arrays beside ``pos`` at any time, see docs/benchmarks.md:
-        # the method gets the hidden copy itself, and the constraint works in place on its fill)
-        hid = np.array(pos, copy=True)
+        # (memory: the method gets the hidden copy itself, or masked's own array with ``source``,
+        # and the constraint works in place on its fill, see docs/benchmarks.md "Long takes")
+        if consume:
+            hid = pos
+            hid.setflags(write=True)   # ours alone (see source)
+        else:
+            hid = np.array(pos, copy=True)
         hid[pseudo] = np.nan
+        del pos
         est = np.asarray(method.fill_array(hid, masked.time, fillable=pseudo, skeleton=masked.skeleton),
                          dtype=np.float64)
-        del hid   # the method may have written into it: the hidden values are pos with NaN at pseudo
+        del hid   # the method may have written into it: the hidden values are masked's with NaN at pseudo
         ok = pseudo & np.isfinite(est).all(axis=2)
         if constrain and ok.any():
             if not est.flags.writeable or not est.flags.owndata:
                 est = est.copy()
-            np.copyto(est, pos, where=~ok[..., None])
-            est[pseudo & ~ok] = np.nan
+            np.copyto(est, truth, where=(~ok & present)[..., None])
+            est[~present | (pseudo & ~ok)] = np.nan
             est.setflags(write=False)
             tmp = masked.replace(positions=est, filled=np.asarray(masked.filled) | ok, op="pseudo_fill",
                                  params={})
@@ -115,8 +130,11 @@ def expected_errors(
             est = np.asarray(bone_lengths(tmp, lengths=lengths, in_place=True).positions)
             del tmp
         fi, ji = np.nonzero(ok)
-        err_t[ji, fi] = np.linalg.norm(est[fi, ji] - pos[fi, ji], axis=1)
+        vals = np.linalg.norm(est[fi, ji] - truth[fi, ji], axis=1)
         del est
+    # per joint, contiguous: the error of every measured pseudo-gap frame
+    err_t = np.full((nj, n), np.nan)
+    err_t[ji, fi] = vals
     out: list[dict[str, Any]] = []
     measured: list[tuple[int, int, float]] = []   # joint, length, error (m) per pseudo-gap
     own: list[list[float]] = []
@@ -177,14 +195,19 @@ def _detect(motion: Motion, reasons: tuple[str, ...], options: Mapping[str, Any]
     return detect.find_problems(motion, reasons=list(reasons), **dict(options))
 
 
-def _set_aside(filled: Motion, wrote: NDArray[np.bool_]) -> Callable[[Motion], Motion]:
+def _set_aside(filled: Motion, wrote: NDArray[np.bool_]) -> Callable[[Motion, bool], Motion]:
     """Hold the fill's output as the values it ``wrote`` only; the function returned rebuilds it
-    from the motion the fill saw (a fill changes nothing else), bit for bit, as a Motion of its own."""
+    from the motion the fill saw (a fill changes nothing else), bit for bit, as a Motion of its own
+    (``fresh``: that motion was made for this and its array is taken over instead of copied)."""
     values = np.asarray(filled.positions)[wrote]
     shell = {f.name: getattr(filled, f.name) for f in fields(filled) if f.name != "positions"}
 
-    def rebuild(masked: Motion) -> Motion:
-        pos = np.array(masked.positions, copy=True)
+    def rebuild(masked: Motion, fresh: bool) -> Motion:
+        pos = masked.positions
+        if fresh and pos.flags.owndata:
+            pos.setflags(write=True)
+        else:
+            pos = np.array(pos, copy=True)
         pos[wrote] = values
         pos.setflags(write=False)  # ours alone: the Motion shares it
         return Motion(positions=pos, **shell)
@@ -267,9 +290,12 @@ def run_stages(
         # as the values it wrote and is rebuilt after it, see _set_aside)
         rebuild = _set_aside(out, wrote)
         del out
-        for e in expected_errors(masked_motion, wrote, fm, constrain=constrain, lengths=lengths):
+        fresh = masked_motion is not work   # made by detect.mask here: the pass may overwrite it
+        for e in expected_errors(masked_motion, wrote, fm, constrain=constrain, lengths=lengths,
+                                 source=work if fresh else None):
             expected[(e["joint"], e["start"])] = e
-        out = rebuild(masked_motion)
+        masked_motion = work   # (drops the overwritten one)
+        out = rebuild(detect.mask(work, flags, reasons=mask_rs) if fresh else work, fresh)
     del masked_motion
     if constrain and wrote.any():
         out = bone_lengths(out, lengths=lengths, in_place=True)   # the fill's output is ours alone
@@ -288,7 +314,14 @@ def run_stages(
         # value (after any swap-back), marked unrepaired
         kept = left & ~np.isnan(np.asarray(work.positions)[..., 0])
         if kept.any():
-            pos = np.where(kept[..., None], work.positions, out.positions)
+            pos = out.positions
+            if (pos.flags.owndata and not np.shares_memory(pos, work.positions)
+                    and not np.shares_memory(pos, motion.positions)):
+                pos.setflags(write=True)   # the stages' own array: no second take-sized one
+            else:
+                pos = np.array(pos, copy=True)
+            pos[kept] = np.asarray(work.positions)[kept]
+            pos.setflags(write=False)
             out = out.replace(positions=pos, unrepaired=kept, op="keep_unrepaired",
                               params={"n": int(kept.sum())})
             left = left & ~kept

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -232,13 +232,20 @@ def _parse_table(pd: Any, lines: Sequence[str], ncols: int, sep: str | None) -> 
 _CSV_BLOCK = 8 << 20
 
 
-def parse_csv_bytes(body: bytes, ncols: int, sep: str, start: int = 0) -> NDArray[np.float64] | None:
+def parse_csv_bytes(body: bytes, ncols: int, sep: str, start: int = 0, *,
+                    sink: Callable[[int, NDArray[np.float64]], None] | None = None,
+                    ) -> NDArray[np.float64] | None:
     """Fast path for a whole CSV body held as bytes (from offset ``start``, e.g. after the header):
     an ``(n_lines, ncols)`` table or None.
 
     pandas' C parser reads the bytes directly (no text copy, no list of lines); None (the caller then
     parses line by line and names the bad line) when pandas is not installed, the body has blank or
     quoted lines, a line has another number of fields, or a cell is not a number.
+
+    ``sink``: instead of building the table, hand each block of rows to ``sink(first_row, block)``
+    (``(k, ncols)``, valid only during the call) and return an ``(n_lines, 0)`` array, so a reader
+    can put the values where they belong without a table of the whole file; on None the caller
+    discards what it was given.
     """
     pd = _pandas(len(body) - start)
     if pd is None:
@@ -272,16 +279,25 @@ def parse_csv_bytes(body: bytes, ncols: int, sep: str, start: int = 0) -> NDArra
             if out is None:
                 if block.shape[1] not in (ncols, ncols + 1):
                     return None
-                out = np.empty((n_lines, block.shape[1]))
+                out = np.empty((n_lines if sink is None else 0, block.shape[1]))
             if block.shape != (k, out.shape[1]) or row + k > n_lines:
                 return None
-            out[row:row + k] = block
+            if sink is None:
+                out[row:row + k] = block
+            else:
+                if block.shape[1] == ncols + 1 and not np.isnan(block[:, -1]).all():
+                    return None   # a trailing separator: the extra column must be empty everywhere
+                if np.isnan(block[:, :ncols]).any():
+                    return None   # as below: a table with empty cells takes the line-by-line path
+                sink(row, block[:, :ncols])
             row += k
             start = stop
     except Exception:  # noqa: BLE001 - any complaint: the line-by-line path names the place
         return None
     if out is None or row != n_lines:
         return None
+    if sink is not None:
+        return np.empty((n_lines, 0))
     if out.shape[1] == ncols + 1:  # a trailing separator: the extra column must be empty everywhere
         if not np.isnan(out[:, -1]).all():
             return None

@@ -140,23 +140,64 @@ def _skeleton_for(joints: Sequence[str]) -> tuple[Skeleton, list[int]]:
     return Skeleton.generic("markers", list(joints)), list(range(len(joints)))
 
 
-def _fast(path: Path, raw: bytes) -> tuple[str, NDArray[np.float64], list[int]] | None:
-    """Header line, table and line numbers parsed straight from the bytes, or None (line by line)."""
+def _fast_header(raw: bytes) -> tuple[str, int] | None:
+    """The header line and where the body starts, or None (then the file is read line by line)."""
     if looks_binary(raw[:65536]):
         return None
     nl = raw.find(b"\n")
     if nl < 0 or nl > MAX_LINE_CHARS:
         return None
     try:
-        header = raw[:nl].decode("utf-8-sig").rstrip("\r")
+        return raw[:nl].decode("utf-8-sig").rstrip("\r"), nl + 1
     except UnicodeDecodeError:
         return None
-    ncols = len(header.rstrip(";").split(";"))
-    table = parse_csv_bytes(raw, ncols, ";", start=nl + 1)
-    if table is None:
+
+
+def _fast_arrays(path: Path, raw: bytes, start: int, ncols: int, file_cols: dict[str, list[int]],
+                 keep: list[int], has_conf: bool, joints: Sequence[str],
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64]] | None:
+    """Positions (m), confidence and the ``keep`` columns (time, body) parsed straight from the bytes,
+    a block of lines at a time into the arrays themselves (no table of the whole file), or None
+    (the caller reads line by line and names the bad line)."""
+    n_lines = raw.count(b"\n", start) + (0 if raw.endswith(b"\n") else 1)
+    nj = len(file_cols["x"])
+    pos = np.empty((n_lines, nj, 3))
+    conf = np.empty((n_lines, nj)) if has_conf else None
+    kept = np.empty((n_lines, len(keep)))
+    first_inf: list[int] = []
+    first_bad: list[tuple[int, int, float]] = []
+
+    def sink(r: int, block: NDArray[np.float64]) -> None:
+        k = len(block)
+        if not first_inf and np.isinf(block).any():
+            first_inf.append(r + int(np.argwhere(np.isinf(block))[0][0]))
+        for d, c in enumerate("xyz"):
+            pos[r:r + k, :, d] = block[:, file_cols[c]]
+        pos[r:r + k] /= 1000.0
+        if conf is not None:
+            lv = block[:, file_cols["c"]]
+            ok = np.isin(lv, (0, 1, 2, 3))
+            if not ok.all():
+                if not first_bad:
+                    f, j = np.argwhere(~ok)[0]
+                    first_bad.append((r + int(f), int(j), float(lv[f, j])))
+                lv = np.where(ok, lv, 0)
+            conf[r:r + k] = _CONF_LEVELS[lv.astype(np.intp)]
+        kept[r:r + k] = block[:, keep]
+
+    if parse_csv_bytes(raw, ncols, ";", start=start, sink=sink) is None:
         return None
-    check_finite_or_nan(path, table, range(2, len(table) + 2))
-    return header, table, list(range(2, len(table) + 2))
+    if first_inf:
+        raise FileFormatError(path, "an infinite value", where=f"line {first_inf[0] + 2}",
+                              fix="the export is damaged; re-export it")
+    check_plausible(path, pos, range(2, n_lines + 2), joints=joints)
+    if first_bad:
+        f, _j, v = first_bad[0]
+        raise FileFormatError(
+            path, f"confidence level {v:g} is not 0, 1, 2 or 3", where=f"line {f + 2}",
+            fix="Azure Kinect confidence is 0 NONE, 1 LOW, 2 MEDIUM, 3 HIGH",
+        )
+    return pos, conf, kept
 
 
 def _table(path: Path, lines: list[str], ncols: int) -> tuple[NDArray[np.float64], list[int]]:
@@ -224,13 +265,13 @@ def read_azure_csv(path: str | Path, /, *, fps: float | None = None) -> Motion |
     """
     p = Path(path)
     raw = read_bytes(p)
-    fast = _fast(p, raw)
-    if fast is None:
+    head = _fast_header(raw)
+    lines = None
+    if head is None:
         lines = read_lines(p, what="an Azure Kinect CSV", raw=raw)
         header = lines[0]
     else:
-        header, data, line_no = fast
-    del raw
+        header = head[0]
     cells, cols, t_col, body_col = _header(p, header)
     comps = {c for _, c in cols}
     if "w" in comps:
@@ -247,23 +288,33 @@ def read_azure_csv(path: str | Path, /, *, fps: float | None = None) -> Motion |
         )
     has_conf = "c" in comps
     joints, colmap = _joint_layout(p, cols, "cxyz" if has_conf else "xyz")
-    if fast is None:
-        data, line_no = _table(p, lines, len(cells))
-        del lines
-    elif data.shape[1] != len(cells):
-        raise FileFormatError(p, f"{data.shape[1]} fields where the header has {len(cells)}", where="line 2",
-                              fix="the file is damaged or cut short; re-export it")
     sk, order = _skeleton_for(joints)
     file_cols = {c: [colmap[c][k] for k in order] for c in colmap}
-    pos = np.empty((len(data), len(order), 3))
-    for k, c in enumerate("xyz"):
-        pos[..., k] = data[:, file_cols[c]]
-    pos /= 1000.0
-    check_plausible(p, pos, line_no, joints=sk.joints)
-    conf = _conf_from_levels(p, data[:, file_cols["c"]], line_no) if has_conf else None
-    if t_col >= 0:
-        data = data[:, [t_col] + ([body_col] if body_col >= 0 else [])].copy()  # free the rest
-        t_col, body_col = 0, (1 if body_col >= 0 else -1)
+    keep_cols = [t_col] + ([body_col] if body_col >= 0 else []) if t_col >= 0 else []
+    got = None
+    if head is not None:
+        got = _fast_arrays(p, raw, head[1], len(cells), file_cols, keep_cols, has_conf, sk.joints)
+        if got is None:
+            lines = read_lines(p, what="an Azure Kinect CSV", raw=raw)
+    del raw
+    if got is not None:
+        pos, conf, data = got
+        line_no: Any = range(2, len(pos) + 2)
+        if t_col >= 0:
+            t_col, body_col = 0, (1 if body_col >= 0 else -1)
+    else:
+        assert lines is not None
+        data, line_no = _table(p, lines, len(cells))
+        del lines
+        pos = np.empty((len(data), len(order), 3))
+        for k, c in enumerate("xyz"):
+            pos[..., k] = data[:, file_cols[c]]
+        pos /= 1000.0
+        check_plausible(p, pos, line_no, joints=sk.joints)
+        conf = _conf_from_levels(p, data[:, file_cols["c"]], line_no) if has_conf else None
+        if t_col >= 0:
+            data = data[:, keep_cols].copy()  # free the rest
+            t_col, body_col = 0, (1 if body_col >= 0 else -1)
     device = "azure_kinect" if sk.name == "azure_kinect" else None
     fmt = "azure_csv"
     if t_col < 0:
