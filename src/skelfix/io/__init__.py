@@ -30,7 +30,7 @@ from typing import Any
 from .._errors import DataError, FileFormatError, MissingDependencyError, ParameterError, UnitsWarning
 from ..atomic import refuse_input_overwrite
 from ..motion import Motion
-from ._common import looks_binary
+from ._common import looks_binary, release_freed_heap
 
 __all__ = ["read", "write", "register", "formats", "FormatSpec", "detect_format", "example_path"]
 
@@ -231,6 +231,7 @@ def read(path: str | os.PathLike[str], /, *, format: str = "auto", **options: An
             fix=f"check that the file is a complete {_REGISTRY[name].description} export, "
                 "or pass format=...",
         ) from e
+    release_freed_heap()   # the parser's freed blocks (a long take: tens of MB kept by malloc)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnitsWarning)
         return apply_units(got, units)

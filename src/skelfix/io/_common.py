@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import zlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -229,7 +230,7 @@ def _parse_table(pd: Any, lines: Sequence[str], ncols: int, sep: str | None) -> 
 
 
 #: bytes per block of the fast CSV path
-_CSV_BLOCK = 8 << 20
+_CSV_BLOCK = 2 << 20
 
 
 def parse_csv_bytes(body: bytes, ncols: int, sep: str, start: int = 0, *,
@@ -309,6 +310,30 @@ def parse_csv_bytes(body: bytes, ncols: int, sep: str, start: int = 0, *,
             if not (k == ncols - 1 or (k == ncols and ln.rstrip(b"\r ").endswith(sep.encode()))):
                 return None
     return np.ascontiguousarray(out)
+
+
+def release_freed_heap() -> None:
+    """Give the memory a parser freed back to the system (glibc's ``malloc_trim``; elsewhere nothing).
+
+    A parse of a long take leaves tens of megabytes of freed small blocks that glibc keeps in the
+    process for later; the repair that follows allocates large arrays outside that heap, so without
+    this the freed blocks only add to the peak.
+    """
+    global _TRIM
+    if _TRIM is None:
+        _TRIM = False
+        if sys.platform.startswith("linux"):
+            try:
+                import ctypes
+
+                _TRIM = ctypes.CDLL("libc.so.6").malloc_trim
+            except (OSError, AttributeError):
+                _TRIM = False
+    if _TRIM:
+        _TRIM(0)
+
+
+_TRIM: Any = None
 
 
 def check_plausible(path: Path, pos_m: NDArray[np.float64], line_no: Sequence[int] | None = None, *,
