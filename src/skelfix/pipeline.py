@@ -277,7 +277,11 @@ def run_stages(
     masked_motion = detect.mask(work, flags, reasons=mask_rs) if mask_rs else work
     masked = np.isnan(masked_motion.positions[..., 0])
     fm = get_method(method, **dict(method_params or {}))
-    out = fill(masked_motion, method=fm, max_gap_s=max_gap_s)
+    # (memory: a masked motion made here is the fill's own scratch array, and is made again
+    # where the expected-error pass needs it; see docs/benchmarks.md "Long takes")
+    fresh = masked_motion is not work
+    out = fill(masked_motion, method=fm, max_gap_s=max_gap_s, source=work if fresh else None)
+    masked_motion = work
     # the masked samples the fill wrote (NaN before it, a value after); also right for a take
     # repaired before, whose filled mask already holds earlier fills
     wrote = masked & ~np.isnan(np.asarray(out.positions)[..., 0])
@@ -290,11 +294,10 @@ def run_stages(
         # as the values it wrote and is rebuilt after it, see _set_aside)
         rebuild = _set_aside(out, wrote)
         del out
-        fresh = masked_motion is not work   # made by detect.mask here: the pass may overwrite it
-        for e in expected_errors(masked_motion, wrote, fm, constrain=constrain, lengths=lengths,
+        for e in expected_errors(detect.mask(work, flags, reasons=mask_rs) if fresh else work, wrote,
+                                 fm, constrain=constrain, lengths=lengths,
                                  source=work if fresh else None):
             expected[(e["joint"], e["start"])] = e
-        masked_motion = work   # (drops the overwritten one)
         out = rebuild(detect.mask(work, flags, reasons=mask_rs) if fresh else work, fresh)
     del masked_motion
     if constrain and wrote.any():

@@ -77,6 +77,7 @@ def fill(
     *,
     method: str | FillMethod = "linear",
     max_gap_s: float | None = 1.0,
+    source: Motion | None = None,
     **params: Any,
 ) -> Motion:
     """Fill the missing samples (NaN) of ``motion``.
@@ -90,6 +91,12 @@ def fill(
     max_gap_s
         Longest gap (seconds, > 0) to fill; longer gaps stay missing. ``None`` (no limit) fills
         every gap that has observed data on both sides (:mod:`skelfix.gap_rule`).
+    source
+        The motion ``motion`` was made from by setting samples to NaN (:func:`skelfix.detect.mask`),
+        for a caller that made ``motion`` for this call alone: the method then works in
+        ``motion``'s own positions array, which is overwritten (no copy of a long take), and the
+        samples it may not write are taken from ``source`` (NaN where ``motion`` has NaN). The
+        result is the same.
     **params
         The method's parameters.
 
@@ -112,17 +119,27 @@ def fill(
         out = pos
         wrote = np.zeros_like(fillable)
     else:
-        est = np.asarray(
-            m.fill_array(np.array(pos, copy=True), motion.time, fillable=fillable,
-                         skeleton=motion.skeleton),
-            dtype=np.float64,
-        )
+        consume = (source is not None and pos.flags.owndata and pos.dtype == np.float64
+                   and not np.shares_memory(pos, source.positions))
+        present = ~np.isnan(pos[..., 0]) if consume else None
+        if consume:
+            scratch = pos
+            scratch.setflags(write=True)   # the caller's own copy (see source)
+        else:
+            scratch = np.array(pos, copy=True)
+        est = np.asarray(m.fill_array(scratch, motion.time, fillable=fillable, skeleton=motion.skeleton),
+                         dtype=np.float64)
+        del scratch
         if est.shape != pos.shape:
             raise RuntimeError(f"fill method {m.name!r} returned shape {est.shape}, expected {pos.shape}")
         wrote = fillable & np.isfinite(est).all(axis=2)
         if not est.flags.writeable or not est.flags.owndata:
             est = est.copy()
-        np.copyto(est, pos, where=~wrote[..., None])  # in place: no third take-sized array
+        if present is not None and source is not None:
+            np.copyto(est, source.positions, where=(~wrote & present)[..., None])
+            est[~wrote & ~present] = np.nan
+        else:
+            np.copyto(est, pos, where=~wrote[..., None])  # in place: no third take-sized array
         est.setflags(write=False)  # ours alone: the new Motion shares it instead of copying
         out = est
     return motion.replace(
