@@ -41,9 +41,10 @@ def _unit(module: str) -> str:
     return "__init__" if len(parts) == 1 or parts[1] == "__version__" else parts[1]
 
 
-def imports(path: Path) -> list[tuple[str, str, str]]:
-    """``(this module, imported module, imported name)`` for every skelfix import in ``path``, at any depth."""
-    rel = path.relative_to(PKG.parent).with_suffix("")
+def imports(path: Path, root: Path = PKG.parent) -> list[tuple[str, str, str]]:
+    """``(this module, imported module, imported name)`` for every skelfix import in ``path``, at any depth
+    (``root``: the folder holding the ``skelfix`` package)."""
+    rel = path.relative_to(root).with_suffix("")
     parts = list(rel.parts)
     package = parts[:-1] if parts[-1] != "__init__" else parts[:-1]
     if parts[-1] == "__init__":
@@ -101,9 +102,23 @@ def test_every_import_follows_the_layering():
     assert violations(edges) == []
 
 
-def test_every_exception_is_still_needed():
+def test_every_exception_is_still_needed(tmp_path, monkeypatch):
     edges = {e for p in sorted(PKG.rglob("*.py")) for e in imports(p)}
-    assert EXCEPTIONS <= edges
+    # each listed exception is an import the package still makes, and one the rule refuses
+    listed = set(EXCEPTIONS)
+    assert listed <= edges
+    monkeypatch.setattr(__import__(__name__), "EXCEPTIONS", set())
+    assert all(violations([e]) for e in listed)
+    # and the mechanism works: a deliberately bad import in a module of a temporary package is
+    # found by the parser and refused, and passes only while it is listed as an exception
+    bad = tmp_path / "skelfix" / "io" / "bad_layering.py"
+    bad.parent.mkdir(parents=True)
+    bad.write_text("def f():\n    from ..filling import fill\n    return fill\n", encoding="utf-8")
+    edge = ("skelfix.io.bad_layering", "skelfix.filling", "fill")
+    assert imports(bad, tmp_path) == [edge]
+    assert violations([edge]) == ["skelfix.io.bad_layering imports skelfix.filling.fill: io imports a stage"]
+    monkeypatch.setattr(__import__(__name__), "EXCEPTIONS", {edge})
+    assert violations([edge]) == []
 
 
 @pytest.mark.parametrize(("src", "dst", "name"), [

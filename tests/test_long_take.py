@@ -125,6 +125,21 @@ def test_expected_errors_with_source_are_the_same_and_consume_only_the_masked_co
     assert not np.array_equal(masked.positions, keep, equal_nan=True)  # the masked copy was the scratch
 
 
+def test_fill_with_source_is_the_same_and_never_writes_the_source():
+    m = skelfix.read(shared(*SQUAT))
+    masked, filled = _masked_fill(m)
+    m_in = np.array(m.positions, copy=True)
+    flags = detect.find_problems(m, reasons=["missing", "low_confidence"])
+    again = detect.mask(m, flags, reasons=["missing", "low_confidence"])
+    lean = fill(again, method="dsra", max_gap_s=1.0, source=m)
+    np.testing.assert_array_equal(lean.positions, filled.positions)
+    np.testing.assert_array_equal(lean.filled, filled.filled)
+    np.testing.assert_array_equal(m.positions, m_in)
+    # the source itself is never the scratch array
+    same = fill(masked, method="linear", source=masked)
+    np.testing.assert_array_equal(same.positions, fill(masked, method="linear").positions)
+
+
 @pytest.mark.parametrize("reasons", [None, "all", ()])
 def test_repair_leaves_its_input_alone(reasons):
     m = skelfix.read(shared(*SQUAT))
