@@ -51,6 +51,7 @@ def pseudo_gap_errors(
     lengths: NDArray[np.float64] | None = None,
     stats: LengthStats | None = None,
     per_side: int = PER_SIDE,
+    source: Motion | None = None,
 ) -> tuple[list[tuple[int, int, int]], list[list[tuple[int, int, float]]]]:
     """The pseudo-gaps of every filled run and the error (m) ``method`` makes on each.
 
@@ -58,38 +59,65 @@ def pseudo_gap_errors(
     then time order) and ``errors[i]`` a list of ``(start, stop, error)`` of its measured
     pseudo-gaps (mean 3-D distance to the hidden samples over the span, after the constraint when
     ``constrain``). Pseudo-gaps of all gaps are filled in one call.
+
+    ``source`` (see :func:`expected_errors`): ``masked`` was made from it by setting samples to
+    NaN, for this call alone; the pseudo-gaps are then hidden in ``masked``'s own array, the hidden
+    values read from ``source``, and ``masked``'s array is put back as it was before returning.
     """
     check_param("pseudo_gap_errors", "per_side", per_side,
                 isinstance(per_side, int) and not isinstance(per_side, bool) and per_side >= 1,
                 "an int >= 1")
     pos = np.asarray(masked.positions)
     n, nj = pos.shape[:2]
-    gaps_, spans, pseudo = pseudo_spans(~np.isnan(pos[..., 0]), np.asarray(wrote, dtype=bool),
-                                        per_side)
-    err_frame = np.full((n, nj), np.nan)
+    present = ~np.isnan(pos[..., 0])
+    gaps_, spans, pseudo = pseudo_spans(present, np.asarray(wrote, dtype=bool), per_side)
+    # where the values of ``masked`` are read (the same wherever ``present``)
+    consume = (source is not None and pos.flags.owndata and pos.dtype == np.float64
+               and not np.shares_memory(pos, source.positions))
+    truth = np.asarray(source.positions) if consume and source is not None else pos
+    vals = np.zeros(0)
+    fi = ji = np.zeros(0, dtype=np.intp)
     if pseudo.any():
-        # (memory: at most three take-sized arrays beside ``pos`` at any time, see docs/benchmarks.md)
-        hid = np.array(pos, copy=True)
+        # (memory: the method gets the hidden copy itself, or masked's own array with ``source``,
+        # and the constraint works in place on its fill, see docs/benchmarks.md "Long takes")
+        if consume:
+            hid = pos
+            hid.setflags(write=True)   # ours alone (see source); put back below
+        else:
+            hid = np.array(pos, copy=True)
         hid[pseudo] = np.nan
-        est = np.asarray(method.fill_array(np.array(hid, copy=True), masked.time,
-                                           fillable=pseudo, skeleton=masked.skeleton),
-                         dtype=np.float64)
+        est = np.asarray(method.fill_array(hid, masked.time, fillable=pseudo,
+                                           skeleton=masked.skeleton), dtype=np.float64)
+        del hid   # the method may have written into it: the hidden values are masked's with NaN at pseudo
         ok = pseudo & np.isfinite(est).all(axis=2)
         if constrain and ok.any():
             if not est.flags.writeable or not est.flags.owndata:
                 est = est.copy()
-            np.copyto(est, hid, where=~ok[..., None])
-            del hid
+            np.copyto(est, truth, where=(~ok & present)[..., None])
+            est[~present | (pseudo & ~ok)] = np.nan
             est.setflags(write=False)
             tmp = masked.replace(positions=est, filled=np.asarray(masked.filled) | ok,
                                  op="pseudo_fill", params={})
             del est
-            est = np.asarray(bone_lengths(tmp, lengths=lengths, stats=stats).positions)
+            est = np.asarray(bone_lengths(tmp, lengths=lengths, stats=stats, in_place=True).positions)
             del tmp
-        err_frame[ok] = np.linalg.norm(est[ok] - pos[ok], axis=1)
-    # per joint, contiguous; cumulative count of unmeasured frames (a span is complete when 0)
-    err_t = np.ascontiguousarray(err_frame.T)
-    n_bad = np.zeros((nj, n + 1), dtype=np.int64)
+        fi, ji = np.nonzero(ok)
+        vals = np.linalg.norm(est[fi, ji] - truth[fi, ji], axis=1)
+        del est
+        if consume:
+            # masked as it was (its values are source's where present, NaN elsewhere): the
+            # difficulty of the spans is measured on it afterwards (the method may have returned
+            # the array itself, and the constraint made its result read-only)
+            pos.setflags(write=True)
+            np.copyto(pos, truth, where=present[..., None])
+            pos[~present] = np.nan
+            pos.setflags(write=False)
+    # per joint, contiguous, made only now that the fill is freed: the error of every measured
+    # pseudo-gap frame, and the cumulative count of unmeasured frames (a span is complete when 0)
+    err_t = np.full((nj, n), np.nan)
+    err_t[ji, fi] = vals
+    del vals, fi, ji
+    n_bad = np.zeros((nj, n + 1), dtype=np.int32 if n < 2**31 - 1 else np.int64)
     np.cumsum(~np.isfinite(err_t), axis=1, out=n_bad[:, 1:])
     errors: list[list[tuple[int, int, float]]] = []
     for (j, _a, _b), mine in zip(gaps_, spans, strict=True):
@@ -233,6 +261,7 @@ def expected_errors(
     lengths: NDArray[np.float64] | None = None,
     stats: LengthStats | None = None,
     per_side: int = PER_SIDE,
+    source: Motion | None = None,
 ) -> list[dict[str, Any]]:
     """Expected error of every filled run, measured by filling pseudo-gaps cut beside it.
 
@@ -266,6 +295,11 @@ def expected_errors(
         default: measured on the pseudo-gap fill).
     per_side
         Pseudo-gaps on each side of a gap (default :data:`PER_SIDE`).
+    source
+        The motion ``masked`` was made from by setting samples to NaN (:func:`skelfix.detect.mask`),
+        for a caller that made ``masked`` for this call alone: the pseudo-gaps are then hidden in
+        ``masked``'s own positions array (no copy of a long take), the hidden values are read from
+        ``source``, and the array is put back as it was. The result is the same.
 
     Returns
     -------
@@ -277,7 +311,7 @@ def expected_errors(
         joint) or ``None`` with ``expected_error_mm`` None when nothing comparable was measured.
     """
     gaps_, errors = pseudo_gap_errors(masked, wrote, method, constrain=constrain, lengths=lengths,
-                                      stats=stats, per_side=per_side)
+                                      stats=stats, per_side=per_side, source=source)
     measured = [(j, pb - pa, e) for (j, _a, _b), es in zip(gaps_, errors, strict=True)
                 for pa, pb, e in es]
     views = _Spans(masked.positions, masked.time, masked.skeleton.parents)
