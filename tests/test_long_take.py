@@ -137,6 +137,33 @@ def test_expected_errors_with_source_are_the_same_and_consume_only_the_masked_co
     assert not masked.positions.flags.writeable
 
 
+def test_span_speeds_at_the_needed_frames_equal_the_whole_take_steps():
+    from skelfix.expected_error import _Spans
+
+    m = skelfix.read(shared(*SQUAT))
+    masked, _ = _masked_fill(m)
+    views = _Spans(masked.positions, masked.time, masked.skeleton.parents)
+    rng = np.random.default_rng(0)
+    n = masked.n_frames
+    a = rng.integers(0, n, 400)
+    b = np.minimum(a + rng.integers(1, 40, 400), n)
+    a[:3], b[:3] = (0, 1, n - 5), (3, n, n)                          # the take's edges
+    joint = rng.integers(0, masked.n_joints, 400)
+    # the old formula: every frame step of the take, then looked up
+    step = np.linalg.norm(np.diff(masked.positions, axis=0), axis=2) / np.diff(masked.time)[:, None]
+    got = []
+    for i0 in (a - 2, b):
+        ok = (i0 >= 0) & (i0 + 1 < n)
+        got.append(np.where(ok, step[np.clip(i0, 0, n - 2), joint], np.nan))
+    both = np.stack(got)
+    fin = np.isfinite(both)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        want = np.where(fin.any(axis=0), np.where(fin, both, 0.0).sum(axis=0) / fin.sum(axis=0), np.nan)
+    have = views.speeds(joint, a, b)
+    assert np.isnan(have).any() and np.isfinite(have).sum() > 300
+    np.testing.assert_array_equal(have, want)
+
+
 def test_fill_with_source_is_the_same_and_never_writes_the_source():
     m = skelfix.read(shared(*SQUAT))
     masked, filled = _masked_fill(m)

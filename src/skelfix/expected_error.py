@@ -139,14 +139,14 @@ class _Spans:
         self.t = np.asarray(time, dtype=np.float64)
         n, nj = self.pos.shape[:2]
         fin = np.isfinite(self.pos[..., 0])
-        self.csum = np.zeros((n + 1, nj), dtype=np.int64)
+        # (memory: int32 counts on a long take)
+        self.csum = np.zeros((n + 1, nj), dtype=np.int32 if n < 2**31 - 1 else np.int64)
         np.cumsum(fin, axis=0, out=self.csum[1:])
         self.adj: list[list[int]] = [[] for _ in range(nj)]
         for c, p in enumerate(parents):
             if p >= 0:
                 self.adj[c].append(int(p))
                 self.adj[int(p)].append(c)
-        self._step: NDArray[np.float64] | None = None
 
     def observed(self, u: int, lo: int, hi: int) -> bool:
         """Joint ``u`` known in every frame ``lo .. hi`` (inclusive)."""
@@ -204,14 +204,18 @@ class _Spans:
                b: NDArray[np.intp]) -> NDArray[np.float64]:
         """Per span, the mean speed of its joint over the known frame steps ``a-2 -> a-1`` and
         ``b -> b+1`` just outside ``a .. b-1`` (NaN when neither is known)."""
-        if self._step is None:
-            d = np.linalg.norm(np.diff(self.pos, axis=0), axis=2)
-            self._step = d / np.diff(self.t)[:, None]          # NaN where an end is missing
         n = self.pos.shape[0]
         got = []
         for i0 in (a - 2, b):
             ok = (i0 >= 0) & (i0 + 1 < n)
-            got.append(np.where(ok, self._step[np.clip(i0, 0, max(n - 2, 0)), joint], np.nan))
+            if n < 2:
+                got.append(np.full(np.shape(i0), np.nan))
+                continue
+            i = np.clip(i0, 0, n - 2)
+            # the steps at these frames only (memory: no take-sized difference array); the same
+            # values as np.diff over the take
+            d = np.linalg.norm(self.pos[i + 1, joint] - self.pos[i, joint], axis=1)
+            got.append(np.where(ok, d / (self.t[i + 1] - self.t[i]), np.nan))  # NaN: an end missing
         both = np.stack(got)
         fin = np.isfinite(both)
         with np.errstate(invalid="ignore", divide="ignore"):
