@@ -8,8 +8,8 @@ otherwise.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -64,13 +64,42 @@ def _detect(motion: Motion, reasons: tuple[str, ...], options: Mapping[str, Any]
     return detect.find_problems(motion, reasons=list(reasons), **dict(options))
 
 
-def _restore_kept(out: Motion, work: Motion, kept: NDArray[np.bool_]) -> Motion:
-    """``out`` with the ``kept`` samples at ``work``'s (the tracker's) values, marked unrepaired."""
+def _restore_kept(out: Motion, work: Motion, kept: NDArray[np.bool_], motion: Motion) -> Motion:
+    """``out`` with the ``kept`` samples at ``work``'s (the tracker's) values, marked unrepaired.
+
+    Written in place when ``out``'s array is the stages' own (not ``work``'s or the input
+    ``motion``'s): no second take-sized array; ``out`` must not be used afterwards."""
     if not kept.any():
         return out
-    pos = np.where(kept[..., None], work.positions, out.positions)
+    pos = out.positions
+    if (pos.flags.owndata and pos.dtype == np.float64 and not np.shares_memory(pos, work.positions)
+            and not np.shares_memory(pos, motion.positions)):
+        pos.setflags(write=True)   # the stages' own array (see above)
+    else:
+        pos = np.array(pos, dtype=np.float64, copy=True)
+    pos[kept] = np.asarray(work.positions)[kept]
+    pos.setflags(write=False)      # ours alone: the new Motion shares it
     return out.replace(positions=pos, unrepaired=np.asarray(out.unrepaired) | kept,
                        op="keep_unrepaired", params={"n": int(kept.sum())})
+
+
+def _set_aside(filled: Motion, wrote: NDArray[np.bool_]) -> Callable[[Motion, bool], Motion]:
+    """Hold the fill's output as the values it ``wrote`` only; the function returned rebuilds it
+    from the motion the fill saw (a fill changes nothing else), bit for bit, as a Motion of its own
+    (``fresh``: that motion was made for this and its array is taken over instead of copied)."""
+    values = np.asarray(filled.positions)[wrote]
+    shell = {f.name: getattr(filled, f.name) for f in fields(filled) if f.name != "positions"}
+
+    def rebuild(masked: Motion, fresh: bool) -> Motion:
+        pos = masked.positions
+        if fresh and pos.flags.owndata:
+            pos.setflags(write=True)
+        else:
+            pos = np.array(pos, copy=True)
+        pos[wrote] = values
+        pos.setflags(write=False)  # ours alone: the Motion shares it
+        return Motion(positions=pos, **shell)
+    return rebuild
 
 
 @dataclass(frozen=True)
@@ -136,7 +165,11 @@ def run_stages(
     masked_motion = detect.mask(work, flags, reasons=mask_rs) if mask_rs else work
     masked = np.isnan(masked_motion.positions[..., 0])
     fm = get_method(method, **dict(method_params or {}))
-    out = fill(masked_motion, method=fm, max_gap_s=max_gap_s)
+    # (memory: a masked motion made here is the fill's own scratch array, and is made again
+    # where the expected-error pass needs it; see docs/benchmarks.md "Long takes")
+    fresh = masked_motion is not work
+    out = fill(masked_motion, method=fm, max_gap_s=max_gap_s, source=work if fresh else None)
+    masked_motion = work
     # the masked samples the fill wrote (NaN before it, a value after); also right for a take
     # repaired before, whose filled mask already holds earlier fills
     wrote = masked & ~np.isnan(np.asarray(out.positions)[..., 0])
@@ -151,15 +184,26 @@ def run_stages(
     restored = False
     if constrain and wrote.any():
         # computed once, shared with the pseudo-gap pass: the calibrated lengths and the length
-        # statistics (kept tracker guesses count in neither)
+        # statistics (kept tracker guesses count in neither; the kept samples are still NaN in
+        # ``out`` here and excluded anyway, so this equals the measurement on the output with the
+        # kept samples restored, which happens just before the constraint below)
         lengths = unfilled_lengths(out)
-        out, restored = _restore_kept(out, work, kept), True
         stats = length_stats(out.positions, wrote | kept, out.skeleton, lengths, out.time)
-        out = bone_lengths(out, lengths=lengths, stats=stats)
     if expected_error and wrote.any():
-        for e in expected_errors(masked_motion, wrote, fm, constrain=constrain, lengths=lengths,
-                                 stats=stats):
+        # (memory on long takes: the pass needs only the masked motion, so the fill's output waits
+        # as the values it wrote and is rebuilt after it, see _set_aside)
+        rebuild = _set_aside(out, wrote)
+        del out
+        for e in expected_errors(detect.mask(work, flags, reasons=mask_rs) if fresh else work, wrote,
+                                 fm, constrain=constrain, lengths=lengths, stats=stats,
+                                 source=work if fresh else None):
             expected[(e["joint"], e["start"])] = e
+        out = rebuild(detect.mask(work, flags, reasons=mask_rs) if fresh else work, fresh)
+    del masked_motion
+    if constrain and wrote.any():
+        # a flagged sample the fill could not write goes back before the constraint (see kept)
+        out, restored = _restore_kept(out, work, kept, motion), True
+        out = bone_lengths(out, lengths=lengths, stats=stats, in_place=True)   # ours alone
     smooth_name = None
     if smooth is not None:
         out = _smooth(out, method=smooth, only_filled=smooth_only_filled,
@@ -169,7 +213,7 @@ def run_stages(
             # smoothing moves filled samples off their lengths again: project once more
             out = bone_lengths(out, lengths=lengths, stats=stats)
     if not restored or smooth is not None:  # nothing measured is lost (see above)
-        out = _restore_kept(out, work, kept)
+        out = _restore_kept(out, work, kept, motion)
     left = left & ~kept
     if swapped.any():  # skelfix changed these samples: say so in the output's filled mask
         out = out.replace(filled=np.asarray(out.filled) | swapped)

@@ -31,8 +31,8 @@ Dropped sensor frames keep their real time stamps: no frames are invented.
 
 from __future__ import annotations
 
-import gzip
 import re
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -140,23 +140,64 @@ def _skeleton_for(joints: Sequence[str]) -> tuple[Skeleton, list[int]]:
     return Skeleton.generic("markers", list(joints)), list(range(len(joints)))
 
 
-def _fast(path: Path, raw: bytes) -> tuple[str, NDArray[np.float64], list[int]] | None:
-    """Header line, table and line numbers parsed straight from the bytes, or None (line by line)."""
+def _fast_header(raw: bytes) -> tuple[str, int] | None:
+    """The header line and where the body starts, or None (then the file is read line by line)."""
     if looks_binary(raw[:65536]):
         return None
     nl = raw.find(b"\n")
     if nl < 0 or nl > MAX_LINE_CHARS:
         return None
     try:
-        header = raw[:nl].decode("utf-8-sig").rstrip("\r")
+        return raw[:nl].decode("utf-8-sig").rstrip("\r"), nl + 1
     except UnicodeDecodeError:
         return None
-    ncols = len(header.rstrip(";").split(";"))
-    table = parse_csv_bytes(raw, ncols, ";", start=nl + 1)
-    if table is None:
+
+
+def _fast_arrays(path: Path, raw: bytes, start: int, ncols: int, file_cols: dict[str, list[int]],
+                 keep: list[int], has_conf: bool, joints: Sequence[str],
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64]] | None:
+    """Positions (m), confidence and the ``keep`` columns (time, body) parsed straight from the bytes,
+    a block of lines at a time into the arrays themselves (no table of the whole file), or None
+    (the caller reads line by line and names the bad line)."""
+    n_lines = raw.count(b"\n", start) + (0 if raw.endswith(b"\n") else 1)
+    nj = len(file_cols["x"])
+    pos = np.empty((n_lines, nj, 3))
+    conf = np.empty((n_lines, nj)) if has_conf else None
+    kept = np.empty((n_lines, len(keep)))
+    first_inf: list[int] = []
+    first_bad: list[tuple[int, int, float]] = []
+
+    def sink(r: int, block: NDArray[np.float64]) -> None:
+        k = len(block)
+        if not first_inf and np.isinf(block).any():
+            first_inf.append(r + int(np.argwhere(np.isinf(block))[0][0]))
+        for d, c in enumerate("xyz"):
+            pos[r:r + k, :, d] = block[:, file_cols[c]]
+        pos[r:r + k] /= 1000.0
+        if conf is not None:
+            lv = block[:, file_cols["c"]]
+            ok = np.isin(lv, (0, 1, 2, 3))
+            if not ok.all():
+                if not first_bad:
+                    f, j = np.argwhere(~ok)[0]
+                    first_bad.append((r + int(f), int(j), float(lv[f, j])))
+                lv = np.where(ok, lv, 0)
+            conf[r:r + k] = _CONF_LEVELS[lv.astype(np.intp)]
+        kept[r:r + k] = block[:, keep]
+
+    if parse_csv_bytes(raw, ncols, ";", start=start, sink=sink) is None:
         return None
-    check_finite_or_nan(path, table, range(2, len(table) + 2))
-    return header, table, list(range(2, len(table) + 2))
+    if first_inf:
+        raise FileFormatError(path, "an infinite value", where=f"line {first_inf[0] + 2}",
+                              fix="the export is damaged; re-export it")
+    check_plausible(path, pos, range(2, n_lines + 2), joints=joints)
+    if first_bad:
+        f, _j, v = first_bad[0]
+        raise FileFormatError(
+            path, f"confidence level {v:g} is not 0, 1, 2 or 3", where=f"line {f + 2}",
+            fix="Azure Kinect confidence is 0 NONE, 1 LOW, 2 MEDIUM, 3 HIGH",
+        )
+    return pos, conf, kept
 
 
 def _table(path: Path, lines: list[str], ncols: int) -> tuple[NDArray[np.float64], list[int]]:
@@ -224,13 +265,13 @@ def read_azure_csv(path: str | Path, /, *, fps: float | None = None) -> Motion |
     """
     p = Path(path)
     raw = read_bytes(p)
-    fast = _fast(p, raw)
-    if fast is None:
+    head = _fast_header(raw)
+    lines = None
+    if head is None:
         lines = read_lines(p, what="an Azure Kinect CSV", raw=raw)
         header = lines[0]
     else:
-        header, data, line_no = fast
-    del raw
+        header = head[0]
     cells, cols, t_col, body_col = _header(p, header)
     comps = {c for _, c in cols}
     if "w" in comps:
@@ -247,23 +288,33 @@ def read_azure_csv(path: str | Path, /, *, fps: float | None = None) -> Motion |
         )
     has_conf = "c" in comps
     joints, colmap = _joint_layout(p, cols, "cxyz" if has_conf else "xyz")
-    if fast is None:
-        data, line_no = _table(p, lines, len(cells))
-        del lines
-    elif data.shape[1] != len(cells):
-        raise FileFormatError(p, f"{data.shape[1]} fields where the header has {len(cells)}", where="line 2",
-                              fix="the file is damaged or cut short; re-export it")
     sk, order = _skeleton_for(joints)
     file_cols = {c: [colmap[c][k] for k in order] for c in colmap}
-    pos = np.empty((len(data), len(order), 3))
-    for k, c in enumerate("xyz"):
-        pos[..., k] = data[:, file_cols[c]]
-    pos /= 1000.0
-    check_plausible(p, pos, line_no, joints=sk.joints)
-    conf = _conf_from_levels(p, data[:, file_cols["c"]], line_no) if has_conf else None
-    if t_col >= 0:
-        data = data[:, [t_col] + ([body_col] if body_col >= 0 else [])].copy()  # free the rest
-        t_col, body_col = 0, (1 if body_col >= 0 else -1)
+    keep_cols = [t_col] + ([body_col] if body_col >= 0 else []) if t_col >= 0 else []
+    got = None
+    if head is not None:
+        got = _fast_arrays(p, raw, head[1], len(cells), file_cols, keep_cols, has_conf, sk.joints)
+        if got is None:
+            lines = read_lines(p, what="an Azure Kinect CSV", raw=raw)
+    del raw
+    if got is not None:
+        pos, conf, data = got
+        line_no: Any = range(2, len(pos) + 2)
+        if t_col >= 0:
+            t_col, body_col = 0, (1 if body_col >= 0 else -1)
+    else:
+        assert lines is not None
+        data, line_no = _table(p, lines, len(cells))
+        del lines
+        pos = np.empty((len(data), len(order), 3))
+        for k, c in enumerate("xyz"):
+            pos[..., k] = data[:, file_cols[c]]
+        pos /= 1000.0
+        check_plausible(p, pos, line_no, joints=sk.joints)
+        conf = _conf_from_levels(p, data[:, file_cols["c"]], line_no) if has_conf else None
+        if t_col >= 0:
+            data = data[:, keep_cols].copy()  # free the rest
+            t_col, body_col = 0, (1 if body_col >= 0 else -1)
     device = "azure_kinect" if sk.name == "azure_kinect" else None
     fmt = "azure_csv"
     if t_col < 0:
@@ -347,11 +398,12 @@ def read_orientations(path: str | Path, /, *, body_id: int | None = None) -> NDA
     return q[sel]
 
 
-def _levels(conf: NDArray[np.float64] | None, pos: NDArray[np.float64]) -> NDArray[np.int64]:
-    if conf is None:
-        lv = np.full(pos.shape[:2], 2, dtype=np.int64)
-    else:
-        lv = np.where(conf >= 0.75, 2, np.where(conf >= 0.25, 1, 0)).astype(np.int64)
+def _levels(conf: NDArray[np.float64] | None, pos: NDArray[np.float64]) -> NDArray[np.int8]:
+    # int8, filled in place: no take-sized int64 temporaries on a long take
+    lv = np.full(pos.shape[:2], 2, dtype=np.int8)
+    if conf is not None:
+        lv[conf < 0.75] = 1
+        lv[conf < 0.25] = 0
     lv[np.isnan(pos[..., 0])] = 0
     return lv
 
@@ -360,12 +412,39 @@ def _fmt(v: float) -> str:
     return "nan" if v != v else f"{v:.6f}"
 
 
+#: lines per block of the streaming writer
+_BLOCK = 4096
+
+
+def _lines(motions: Sequence[Motion], bids: Sequence[Any], has_conf: bool) -> Any:
+    """The data lines, a block at a time, ordered by time stamp then body (as a stable sort)."""
+    ts = [np.rint(m.time * 1e6).astype(np.int64) for m in motions]
+    lvs = [_levels(m.confidence, m.positions) for m in motions]
+    key_t = np.concatenate(ts) if ts else np.zeros(0, dtype=np.int64)
+    key_k = np.concatenate([np.full(m.n_frames, k) for k, m in enumerate(motions)])
+    key_f = np.concatenate([np.arange(m.n_frames) for m in motions])
+    order = np.lexsort((key_k, key_t))   # stable: frames of one body keep their order
+    for a in range(0, order.size, _BLOCK):
+        out = []
+        for r in order[a:a + _BLOCK]:
+            k, fi = int(key_k[r]), int(key_f[r])
+            m, lv = motions[k], lvs[k]
+            mm = m.positions[fi] * 1000.0
+            parts = [str(int(ts[k][fi])), str(bids[k])]
+            for ji in range(m.n_joints):
+                if has_conf:
+                    parts.append(str(int(lv[fi, ji])))
+                parts += [_fmt(float(mm[ji, 0])), _fmt(float(mm[ji, 1])), _fmt(float(mm[ji, 2]))]
+            out.append(";".join(parts) + "\n")
+        yield "".join(out)
+
+
 def write_azure_csv(motion: Motion | Sequence[Motion], path: str | Path, /) -> None:
     """Write the Azure Kinect semicolon CSV layout (mm, confidence levels 0/1/2, µs time stamps).
 
     Several motions are written as several bodies (``body_idx`` from ``meta['body_id']``, else
     1, 2, ...), interleaved by time. Missing joints are written as ``nan`` with level 0. A
-    ``.gz`` suffix writes gzip.
+    ``.gz`` suffix writes gzip. The lines are streamed to the file a block at a time.
     """
     p = Path(path)
     motions = [motion] if isinstance(motion, Motion) else list(motion)
@@ -377,8 +456,8 @@ def write_azure_csv(motion: Motion | Sequence[Motion], path: str | Path, /) -> N
     has_conf = sk.name == "azure_kinect" or any(m.confidence is not None for m in motions)
     for j in sk.joints:
         header += ([f"{j} (c)"] if has_conf else []) + [f"{j} (x)", f"{j} (y)", f"{j} (z)"]
-    rows: list[tuple[int, int, str]] = []
     used: set[Any] = set()
+    bids = []
     for k, m in enumerate(motions):
         bid = m.meta.get("body_id")
         if bid is None or bid in used:
@@ -386,24 +465,21 @@ def write_azure_csv(motion: Motion | Sequence[Motion], path: str | Path, /) -> N
             while bid in used:
                 bid += 1
         used.add(bid)
-        lv = _levels(m.confidence, m.positions)
-        mm = m.positions * 1000.0
-        ts = np.rint(m.time * 1e6).astype(np.int64)
-        for fi in range(m.n_frames):
-            parts = [str(int(ts[fi])), str(bid)]
-            for ji in range(m.n_joints):
-                if has_conf:
-                    parts.append(str(int(lv[fi, ji])))
-                parts += [_fmt(float(mm[fi, ji, 0])), _fmt(float(mm[fi, ji, 1])), _fmt(float(mm[fi, ji, 2]))]
-            rows.append((int(ts[fi]), k, ";".join(parts)))
-    rows.sort(key=lambda r: (r[0], r[1]))
-    text = ";".join(header) + "\n" + "".join(r[2] + "\n" for r in rows)
+        bids.append(bid)
+    head = ";".join(header) + "\n"
     if p.name.lower().endswith(".gz"):
+        # the bytes of gzip.compress(text, mtime=0) (zlib's gzip stream, level 9), streamed
+        z = zlib.compressobj(9, zlib.DEFLATED, 31)
         with atomic_write(p, "wb") as fb:
-            fb.write(gzip.compress(text.encode("ascii"), mtime=0))
+            fb.write(z.compress(head.encode("ascii")))
+            for block in _lines(motions, bids, has_conf):
+                fb.write(z.compress(block.encode("ascii")))
+            fb.write(z.flush())
     else:
         with atomic_write(p, "w", encoding="ascii", newline="") as fh:
-            fh.write(text)
+            fh.write(head)
+            for block in _lines(motions, bids, has_conf):
+                fh.write(block)
 
 
 register(FormatSpec(
