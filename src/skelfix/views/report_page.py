@@ -18,7 +18,7 @@ import base64
 import datetime as _dt
 import html
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from .. import __version__
 from ..axes import export_axes
-from ..motion import Motion, observed_mask
+from ..motion import OBSERVED_MIN, Motion
 from ..report import Report
 
 __all__ = ["report_html"]
@@ -35,6 +35,11 @@ __all__ = ["report_html"]
 _MAP = (("observed", "#e8ecef"), ("filled", "#2a7ab9"), ("swapped back", "#8e44ad"),
         ("kept unrepaired", "#f0a30a"), ("left missing", "#d7301f"))
 _MAX_ROWS = 15  # rows shown per span table; the rest is counted (all are in the JSON report)
+#: at most this many time columns in the repair map (the figure is about 1200 pixels wide): a
+#: longer take is drawn with several frames per column
+_MAP_COLS = 2400
+#: at most this many points per curve in a trajectory panel (min/max envelope beyond it)
+_CURVE_POINTS = 4000
 
 
 def _esc(x: Any) -> str:
@@ -61,6 +66,7 @@ def _table(head: Sequence[str], rows: Sequence[Sequence[Any]], *, right: int = 1
 def _png(fig: Any) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
+    fig.clear()  # the figure's artists go now, not when the page is done
     return ("<img alt='figure' src='data:image/png;base64,"
             + base64.b64encode(buf.getvalue()).decode("ascii") + "'>")
 
@@ -73,60 +79,120 @@ def _figure_module() -> Any:
     return Figure
 
 
-def _categories(raw: Motion, rep: Report) -> NDArray[np.int8]:
-    """Per sample: -1 never present, 0 observed, 1 filled, 2 swapped back, 3 kept unrepaired,
-    4 left missing."""
-    cat = np.full((raw.n_frames, raw.n_joints), -1, dtype=np.int8)
-    cat[~np.isnan(raw.positions[..., 0])] = 0
+def _columns(n_frames: int, max_cols: int) -> tuple[int, int]:
+    """Frames per column and number of columns for a per-frame picture at most ``max_cols`` wide."""
+    step = max(1, -(-n_frames // max(1, max_cols)))
+    return step, -(-n_frames // step) if n_frames else 0
+
+
+def _categories(raw: Motion, rep: Report, max_cols: int = _MAP_COLS) -> tuple[NDArray[np.int8], int]:
+    """Per time column and joint: -1 never present, 0 observed, 1 filled, 2 swapped back, 3 kept
+    unrepaired, 4 left missing, and the number of frames per column.
+
+    A take longer than ``max_cols`` frames is drawn with several frames per column; each column
+    shows the most serious category among its frames (so a one-frame gap in an hour stays
+    visible). The observed samples are read in chunks of frames: nothing the size of the take is
+    built (the page of an hour-long take costs what the page of a short one does)."""
+    n, nj = raw.n_frames, raw.n_joints
+    step, nb = _columns(n, max_cols)
+    cat = np.full((nb, nj), -1, dtype=np.int8)
+    chunk = step * max(1, 65536 // step)
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        present = ~np.isnan(raw.positions[a:b, :, 0])
+        pad = -(b - a) % step
+        if pad:
+            present = np.concatenate([present, np.zeros((pad, nj), dtype=bool)])
+        cat[a // step:a // step + present.shape[0] // step][
+            present.reshape(-1, step, nj).any(axis=1)] = 0
     idx = {j: k for k, j in enumerate(raw.joints)}
-    for s in rep.filled:
-        cat[s["start"]:s["stop"], idx[s["joint"]]] = 1
-    for s in rep.swapped_back:
-        for j in str(s["joint"]).split("/"):
-            cat[s["start"]:s["stop"], idx[j]] = 2
-    for s in rep.kept_unrepaired:
-        cat[s["start"]:s["stop"], idx[s["joint"]]] = 3
-    for s in rep.left_missing:
-        cat[s["start"]:s["stop"], idx[s["joint"]]] = 4
-    return cat
+
+    def mark(spans: Sequence[Mapping[str, Any]], k: int, joints: Any = None) -> None:
+        for s in spans:
+            c0, c1 = s["start"] // step, (s["stop"] - 1) // step + 1
+            for j in (joints(s) if joints else (s["joint"],)):
+                col = cat[c0:c1, idx[j]]
+                np.maximum(col, k, out=col)
+
+    mark(rep.filled, 1)
+    mark(rep.swapped_back, 2, lambda s: str(s["joint"]).split("/"))
+    mark(rep.kept_unrepaired, 3)
+    mark(rep.left_missing, 4)
+    return cat, step
 
 
-def _repair_map(Figure: Any, raw: Motion, cat: NDArray[np.int8], rep: Report) -> str:
+def _repair_map(Figure: Any, raw: Motion, rep: Report, max_cols: int = _MAP_COLS) -> str:
     from matplotlib.colors import ListedColormap  # optional dependency: the plot extra
     from matplotlib.patches import Patch  # optional dependency: the plot extra
 
     nj = raw.n_joints
+    cat, step = _categories(raw, rep, max_cols)
+    nb = cat.shape[0]
     fig = Figure(figsize=(11, max(3.0, 0.17 * nj + 1.2)), layout="constrained")
     ax = fig.subplots()
     # seconds from the first frame, the clock of the JSON report and of skelfix check
     t = np.asarray(raw.time, dtype=np.float64) - (float(raw.time[0]) if raw.n_frames else 0.0)
-    rgba = np.ones((nj, raw.n_frames, 4))
+    rgba = np.ones((nj, nb, 4))
     cmap = ListedColormap([c for _, c in _MAP])
     for k in range(len(_MAP)):
         rgba[(cat.T == k)] = cmap(k)
-    # filled samples shaded by their span's expected error (darker = less sure)
+    # filled samples shaded by their span's expected error (darker = less sure); a column of
+    # several frames takes the largest expected error of the filled spans in it
     errs = [float(s["expected_error_mm"]) for s in rep.filled if s.get("expected_error_mm") is not None]
     if errs:
         top = max(float(np.percentile(errs, 95)), 1e-9)
         idx = {j: k for k, j in enumerate(raw.joints)}
+        worst = np.full((nj, nb), -np.inf)
         for s in rep.filled:
             e = s.get("expected_error_mm")
             if e is None:
                 continue
-            w = 0.35 + 0.65 * min(1.0, float(e) / top)
-            base = np.array([0.16, 0.48, 0.73])
-            rgba[idx[s["joint"]], s["start"]:s["stop"], :3] = 1.0 - w * (1.0 - base)
+            w = worst[idx[s["joint"]], s["start"] // step:(s["stop"] - 1) // step + 1]
+            np.maximum(w, float(e), out=w)
+        shade = np.isfinite(worst) & (cat.T == 1)
+        wgt = 0.35 + 0.65 * np.minimum(1.0, worst[shade] / top)
+        base = np.array([0.16, 0.48, 0.73])
+        rgba[shade, :3] = 1.0 - wgt[:, None] * (1.0 - base)
     rgba[cat.T < 0] = (1.0, 1.0, 1.0, 1.0)
-    half = 0.5 * float(np.median(np.diff(t))) if t.size > 1 else 0.5
+    half = 0.5 * float(np.median(np.diff(t[:10001]))) if t.size > 1 else 0.5
+    # the last column may hold fewer than ``step`` frames: its right edge is where a full one ends
+    right = float(t[-1]) + half + 2.0 * half * (nb * step - raw.n_frames)
     ax.imshow(rgba, aspect="auto", interpolation="nearest",
-              extent=(float(t[0]) - half, float(t[-1]) + half, nj - 0.5, -0.5))
+              extent=(float(t[0]) - half, right, nj - 0.5, -0.5))
     ax.set_yticks(range(nj), [str(j) for j in raw.joints], fontsize=6.5)
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel("time (s)" if step == 1 else
+                  f"time (s); {step} frames per column, each showing the most serious state in it")
     ax.legend(handles=[Patch(color=c, label=lab) for lab, c in _MAP], loc="upper right",
               fontsize=7, ncols=5, framealpha=0.9)
     ax.set_title("Repair map" + (" (filled: darker = larger expected error)" if errs else ""),
                  fontsize=10)
     return _png(fig)
+
+
+def _envelope(n: int, y: NDArray[np.float64], max_points: int = _CURVE_POINTS) -> NDArray[np.intp]:
+    """Indices (in time order) of at most ``max_points`` samples of ``y`` (length ``n``) that keep
+    its shape at the plot's resolution: the smallest and the largest sample of each bucket, so a
+    one-sample spike survives. A bucket without a finite sample keeps one (NaN) sample, so a line
+    still breaks there. Short series are returned whole."""
+    if n <= max_points:
+        return np.arange(n)
+    size = -(-n // max(1, max_points // 2))
+    nb = -(-n // size)
+    flat = np.full(nb * size, np.nan)
+    flat[:n] = y
+    yy = flat.reshape(nb, size)
+    bad = np.isnan(yy)
+    lo = np.where(bad, np.inf, yy).argmin(axis=1)
+    hi = np.where(bad, -np.inf, yy).argmax(axis=1)
+    first = np.arange(nb) * size
+    keep = np.unique(np.concatenate([first + lo, first + hi]))
+    return keep[keep < n]
+
+
+def _curve(ax: Any, t: NDArray[np.float64], y: NDArray[np.float64], *args: Any, **kw: Any) -> None:
+    """``ax.plot(t, y, ...)`` with at most :data:`_CURVE_POINTS` points (min/max envelope)."""
+    k = _envelope(len(y), y)
+    ax.plot(t[k], y[k], *args, **kw)
 
 
 def _trajectories(Figure: Any, raw: Motion, out: Motion, rep: Report, n: int = 3) -> str:
@@ -137,8 +203,7 @@ def _trajectories(Figure: Any, raw: Motion, out: Motion, rep: Report, n: int = 3
     # seconds from the first frame, the clock of the JSON report and of skelfix check
     t = np.asarray(raw.time, dtype=np.float64) - (float(raw.time[0]) if raw.n_frames else 0.0)
     idx = {j: k for k, j in enumerate(raw.joints)}
-    obs = observed_mask(raw)
-    half = 0.5 * float(np.median(np.diff(t))) if t.size > 1 else 0.5
+    half = 0.5 * float(np.median(np.diff(t[:10001]))) if t.size > 1 else 0.5
     fig = Figure(figsize=(11, 2.6 * len(spans)), layout="constrained")
     axs = np.atleast_2d(fig.subplots(len(spans), 3, squeeze=False))
     for r, s in enumerate(spans):
@@ -149,15 +214,17 @@ def _trajectories(Figure: Any, raw: Motion, out: Motion, rep: Report, n: int = 3
         sl = slice(lo, hi)
         p_raw = (np.asarray(raw.positions[sl, j]) @ R.T) * 1000.0
         p_out = (np.asarray(out.positions[sl, j]) @ R.T) * 1000.0
-        ob = obs[sl, j]
+        ob = ~np.isnan(raw.positions[sl, j, 0])  # observed_mask of this window only
+        if raw.confidence is not None:
+            ob &= raw.confidence[sl, j] >= OBSERVED_MIN
         for c, name in enumerate("xyz"):
             ax = axs[r, c]
             ax.axvspan(t[a] - half, t[b - 1] + half, color="#2a7ab9", alpha=0.08, lw=0)
             guess = np.where(~ob, p_raw[:, c], np.nan)
-            ax.plot(t[sl], np.where(ob, p_raw[:, c], np.nan), ".", ms=3, color="#555", label="observed")
+            _curve(ax, t[sl], np.where(ob, p_raw[:, c], np.nan), ".", ms=3, color="#555", label="observed")
             if np.isfinite(guess).any():
-                ax.plot(t[sl], guess, "x", ms=3.5, color="#d7301f", label="tracker's guess (low confidence)")
-            ax.plot(t[sl], p_out[:, c], "-", lw=1.2, color="#2a7ab9", label="repaired")
+                _curve(ax, t[sl], guess, "x", ms=3.5, color="#d7301f", label="tracker's guess (low confidence)")
+            _curve(ax, t[sl], p_out[:, c], "-", lw=1.2, color="#2a7ab9", label="repaired")
             ax.set_title(f"{s['joint']} {name} (mm), frames {a}-{b - 1}"
                          + (f", expected error {s['expected_error_mm']:.0f} mm"
                             if c == 0 and s.get("expected_error_mm") is not None else ""), fontsize=8)
@@ -185,9 +252,8 @@ def _body_section(raw: Motion, out: Motion, rep: Report, Figure: Any) -> str:
     rows[1:1] = [[f"flagged: {_esc(r)}", f"{int(v)}", f"{100.0 * int(v) / n:.2f} %"]
                  for r, v in dict(t.get("flagged", {})).items()]
     parts.append("<h3>What was found and done</h3>" + _table(["", "samples", "share"], rows))
-    cat = _categories(raw, rep)
     if Figure is not None:
-        parts.append(_repair_map(Figure, raw, cat, rep))
+        parts.append(_repair_map(Figure, raw, rep))
     # per joint
     per: dict[str, dict[str, Any]] = {}
     for s in rep.filled:
