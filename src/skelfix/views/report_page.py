@@ -35,9 +35,9 @@ __all__ = ["report_html"]
 _MAP = (("observed", "#e8ecef"), ("filled", "#2a7ab9"), ("swapped back", "#8e44ad"),
         ("kept unrepaired", "#f0a30a"), ("left missing", "#d7301f"))
 _MAX_ROWS = 15  # rows shown per span table; the rest is counted (all are in the JSON report)
-#: at most this many time columns in the repair map (the figure is about 1200 pixels wide): a
-#: longer take is drawn with several frames per column
-_MAP_COLS = 2400
+#: at most this many time columns in the repair map: fewer than the ~1100 pixels of its axes, so
+#: every column gets a pixel of its own (a longer take is drawn with several frames per column)
+_MAP_COLS = 1000
 #: at most this many points per curve in a trajectory panel (min/max envelope beyond it)
 _CURVE_POINTS = 4000
 
