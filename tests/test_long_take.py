@@ -238,8 +238,8 @@ def test_streamed_azure_csv_is_the_one_shot_text(tmp_path):
 @pytest.mark.slow
 def test_repair_memory_in_proportion():
     """The traced peak of a 10-minute repair above its input (dsra, with the expected-error pass):
-    66 MB, 5.0x the 13 MB positions array, about 25 MB of it independent of the length (the
-    bone-length statistics); 104 MB (7.9x) before the memory work. Bound 4x + 40 MB (93 MB): one
+    66 MB, 5.0x the 13 MB positions array on the memory branch, 53.5 MB (4.06x) after its merge with
+    the measured-once length statistics (9b52cd9); 104 MB (7.9x) before the memory work. Bound 4x + 40 MB (93 MB): one
     take-sized copy coming back (masked, filled and constrained held together) exceeds it."""
     m = skelfix.read(shared(*SQUAT))
     n = 18000
