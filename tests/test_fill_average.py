@@ -171,9 +171,10 @@ def test_probe_gaps_stop_a_loser_on_the_joints_later_gaps(monkeypatch):
     rig = [w for c, w in calls if c == "rigid"]
     # linear (a local candidate): scored on every gap's pseudo-gaps in one call (14 x 2 x 10
     # frames), then never run for real; rigid (a whole-take candidate): the two probes' pseudo-gaps,
-    # then all 14 real gaps with the class's weights
+    # then all 14 real gaps with the class's weights, then (for the expected error's pseudo-gap
+    # fills, see tests/test_average_pseudo.py) the other 12 gaps' pseudo-gaps
     assert lin == [280]
-    assert rig == [40, 140]
+    assert rig == [40, 140, 240]
 
 
 def test_a_candidate_that_misses_the_edges_is_blended_into_them(monkeypatch):
@@ -270,7 +271,8 @@ def test_a_class_keeps_only_its_pooled_winner_on_its_later_gaps(monkeypatch):
     np.testing.assert_allclose(got[fill], truth[fill], atol=1e-8)
     lin = [c for c in calls if c[0] == "linear"]
     assert len(lin) == 1                             # scored once, never run on the real gaps
-    assert [w for c, w in calls if c == "rigid"] == [3 * 2 * 5, fill.sum()]   # the 3 probes, then all
+    # the 3 probes, then all, then the other gaps' pseudo-gaps (the expected error's fills)
+    assert [w for c, w in calls if c == "rigid"] == [3 * 2 * 5, fill.sum(), 2 * fill.sum() - 3 * 2 * 5]
 
 
 def test_gaps_of_a_frame_or_two_use_the_local_candidates_only(monkeypatch):

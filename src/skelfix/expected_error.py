@@ -31,7 +31,7 @@ from .constrain import LengthStats, bone_lengths
 from .filling.auto import pseudo_spans
 from .motion import Motion
 
-__all__ = ["expected_errors", "pseudo_gap_errors", "span_difficulty", "PER_SIDE"]
+__all__ = ["expected_errors", "pseudo_gap_errors", "own_pseudo_fills", "span_difficulty", "PER_SIDE"]
 
 #: pseudo-gaps cut on each side of a gap (``k * (length + MARGIN)`` frames away, ``k = 1 ..``)
 PER_SIDE = 1
@@ -39,6 +39,22 @@ PER_SIDE = 1
 #: still span from dividing by zero
 _CHORD_FLOOR = 1e-4
 _SPEED_FLOOR = 1e-2
+
+
+def own_pseudo_fills(method: Any, positions: NDArray[np.float64], wrote: NDArray[np.bool_],
+                     /) -> NDArray[np.float64] | None:
+    """The pseudo-gap fill ``method`` made itself while filling ``positions`` (NaN where missing)
+    at ``wrote``, as an ``(n_frames, n_joints, 3)`` array (NaN outside the pseudo-gaps), or None.
+
+    A method that scores itself on the pseudo-gaps of :func:`skelfix.filling.auto.pseudo_spans`
+    (``average``) offers them through ``method.pseudo_fills(positions, fillable)``, which returns
+    None unless its last fill was of these positions and this mask; every other method is run
+    on the pseudo-gaps (:func:`pseudo_gap_errors`)."""
+    hook = getattr(method, "pseudo_fills", None)
+    if hook is None:
+        return None
+    pf = hook(positions, wrote)
+    return None if pf is None else np.asarray(pf.array(np.shape(positions)), dtype=np.float64)
 
 
 def pseudo_gap_errors(
@@ -77,18 +93,27 @@ def pseudo_gap_errors(
     truth = np.asarray(source.positions) if consume and source is not None else pos
     vals = np.zeros(0)
     fi = ji = np.zeros(0, dtype=np.intp)
+    # a method that already filled these pseudo-gaps while filling the gaps (``average``) hands
+    # its fill over instead of being run again (see own_pseudo_fills)
+    own = own_pseudo_fills(method, pos, wrote) if per_side == PER_SIDE and pseudo.any() else None
+    if own is not None:
+        consume = False   # nothing is hidden: masked's array is only read
+        truth = pos
     if pseudo.any():
-        # (memory: the method gets the hidden copy itself, or masked's own array with ``source``,
-        # and the constraint works in place on its fill, see docs/benchmarks.md "Long takes")
-        if consume:
-            hid = pos
-            hid.setflags(write=True)   # ours alone (see source); put back below
+        if own is not None:
+            est = own
         else:
-            hid = np.array(pos, copy=True)
-        hid[pseudo] = np.nan
-        est = np.asarray(method.fill_array(hid, masked.time, fillable=pseudo,
-                                           skeleton=masked.skeleton), dtype=np.float64)
-        del hid   # the method may have written into it: the hidden values are masked's with NaN at pseudo
+            # (memory: the method gets the hidden copy itself, or masked's own array with ``source``,
+            # and the constraint works in place on its fill, see docs/benchmarks.md "Long takes")
+            if consume:
+                hid = pos
+                hid.setflags(write=True)   # ours alone (see source); put back below
+            else:
+                hid = np.array(pos, copy=True)
+            hid[pseudo] = np.nan
+            est = np.asarray(method.fill_array(hid, masked.time, fillable=pseudo,
+                                               skeleton=masked.skeleton), dtype=np.float64)
+            del hid   # the method may have written into it: the hidden values are masked's with NaN at pseudo
         ok = pseudo & np.isfinite(est).all(axis=2)
         if constrain and ok.any():
             if not est.flags.writeable or not est.flags.owndata:

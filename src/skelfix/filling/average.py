@@ -36,6 +36,7 @@ gaps, not to its length squared.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from typing import Literal
 
@@ -49,7 +50,7 @@ from . import register
 from ._base import FillMethod
 from .auto import MARGIN, pseudo_spans
 
-__all__ = ["Average", "CANDIDATES"]
+__all__ = ["Average", "CANDIDATES", "PseudoFills"]
 
 #: the default candidates, in run order; a name that is not registered is skipped (so a method
 #: registered later, e.g. a learned motion prior ``"prior"``, joins by being listed here).
@@ -332,16 +333,46 @@ class Average(FillMethod):
 
     def fill_array(self, positions: NDArray[np.float64], time: NDArray[np.float64], /, *,
                    fillable: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
+        out, pseudo = self._fill(positions, time, fillable, skeleton)
+        # the pseudo-gap fills of this call, for :meth:`pseudo_fills` (the instance's own dict, as
+        # ``functools.cached_property`` does: not a parameter, not in ``get_params``)
+        self.__dict__["_pseudo"] = pseudo
+        return out
+
+    def pseudo_fills(self, positions: NDArray[np.float64], fillable: NDArray[np.bool_],
+                     /) -> PseudoFills | None:
+        """The average's own fill of the pseudo-gaps beside every gap of its last
+        :meth:`fill_array` call, if that call had these ``positions`` (NaN where missing) and
+        ``fillable``; else None.
+
+        The pseudo-gaps are those of :func:`skelfix.filling.auto.pseudo_spans` (one a side),
+        hidden together with the real gaps missing, as :func:`skelfix.expected_error.expected_errors`
+        hides them. The candidates' estimates there are the ones their scoring made (a candidate
+        not scored on a pseudo-gap it needs is run on it); each pseudo-gap takes the combination
+        the real gap's rule gives with that pseudo-gap *left out* of the evidence: its gap's other
+        pseudo-gap and its class's score without it, so that its own error does not choose its
+        weights (see :class:`PseudoFills`). None when ``per="group"``.
+        """
+        pf = self.__dict__.get("_pseudo")
+        if pf is None or not pf.matches(positions, fillable):
+            return None
+        return pf
+
+    def _fill(self, positions: NDArray[np.float64], time: NDArray[np.float64],
+              fillable: NDArray[np.bool_], skeleton: Skeleton
+              ) -> tuple[NDArray[np.float64], PseudoFills | None]:
         pos = np.asarray(positions, dtype=np.float64)
         time = np.asarray(time, dtype=np.float64)
         fillable = np.asarray(fillable, dtype=bool)
         out = np.array(pos, copy=True)
         names = self.available()
         if not names or not fillable.any():
-            return out
+            return out, None
+        key = _fingerprint(pos, fillable)
         n, nj = fillable.shape
         obs = ~np.isnan(pos[..., 0])
         gaps_, spans, pmask = pseudo_spans(obs, fillable, 1)
+        regular = np.array([bool(s) for s in spans], dtype=bool)   # pseudo-gaps of pseudo_spans
         csum = np.vstack([np.zeros((1, nj), dtype=np.int64), np.cumsum(obs, axis=0)])
         for i, (j, a, b) in enumerate(gaps_):
             if not spans[i]:
@@ -370,24 +401,37 @@ class Average(FillMethod):
         sp_b = np.array([pb for sl in spans for _, pb in sl], dtype=np.int64)
         sp_j = gj[sp_gap]
         s_rows, s_span = _flat_samples(sp_a, sp_b)
+        s_cols = sp_j[s_span]
         n_sp = np.bincount(sp_gap, minlength=ng).astype(np.float64)
+        # each candidate's estimate of every pseudo-gap sample, and its error per pseudo-gap
+        # (kept for the pseudo-gap fills of the expected error, see pseudo_fills)
+        pest = np.full((nc, s_rows.size, 3), np.nan)
+        serr = np.full((sp_a.size, nc), np.nan)
+        scored = np.zeros((sp_a.size, nc), dtype=bool)
+
+        def estimate(k: int, sp_sel: NDArray[np.bool_]) -> None:
+            """Candidate ``k`` on the pseudo-gaps ``sp_sel`` (in ``hid``): estimates and errors."""
+            on = sp_sel[s_span]
+            want = np.zeros_like(pmask)
+            want[s_rows[on], s_cols[on]] = True
+            est = self._call(names[k], hid, time, want, skeleton)[s_rows[on], s_cols[on]]
+            pest[k, on] = est
+            d = np.linalg.norm(est - pos[s_rows[on], s_cols[on]], axis=1)
+            span_ids = s_span[on]
+            tot = np.bincount(span_ids, weights=np.nan_to_num(d, nan=0.0), minlength=sp_a.size)
+            bad = np.bincount(span_ids, weights=~np.isfinite(d), minlength=sp_a.size)
+            span_mean = np.where(bad == 0, tot / np.maximum(sp_b - sp_a, 1), np.nan)
+            serr[sp_sel, k] = span_mean[sp_sel]
+            scored[sp_sel, k] = True
 
         def score(k: int, sel: NDArray[np.bool_]) -> None:
             sel = sel & has & allowed[:, k]
             if not sel.any():
                 return
-            on = sel[sp_gap][s_span]                 # the pseudo-gap samples of the selected gaps
-            want = np.zeros_like(pmask)
-            want[s_rows[on], sp_j[s_span[on]]] = True
-            est = self._call(names[k], hid, time, want, skeleton)
-            d = np.linalg.norm(est[s_rows[on], sp_j[s_span[on]]] - pos[s_rows[on], sp_j[s_span[on]]], axis=1)
-            span_ids = s_span[on]
-            tot = np.bincount(span_ids, weights=np.nan_to_num(d, nan=0.0), minlength=sp_a.size)
-            bad = np.bincount(span_ids, weights=~np.isfinite(d), minlength=sp_a.size)
-            span_mean = np.where(bad == 0, tot / np.maximum(sp_b - sp_a, 1), np.nan)
             mine = sel[sp_gap]
-            g_tot = np.bincount(sp_gap[mine], weights=np.nan_to_num(span_mean[mine], nan=0.0), minlength=ng)
-            g_bad = np.bincount(sp_gap[mine], weights=~np.isfinite(span_mean[mine]), minlength=ng)
+            estimate(k, mine)
+            g_tot = np.bincount(sp_gap[mine], weights=np.nan_to_num(serr[mine, k], nan=0.0), minlength=ng)
+            g_bad = np.bincount(sp_gap[mine], weights=~np.isfinite(serr[mine, k]), minlength=ng)
             e = np.where(g_bad == 0, g_tot / np.maximum(n_sp, 1.0), np.nan)
             err[sel, k] = e[sel]
 
@@ -400,6 +444,7 @@ class Average(FillMethod):
         cscore = class_scores(err, cls, probe)
         alive = keep_best(cscore, self.prune, self.keep)       # (n_classes, nc)
         alive_g = alive[cls] & allowed
+        err_all = err
         err = np.where(alive_g, err, np.nan)
         if self.per == "group":
             groups: dict[tuple[int, int], list[int]] = {}
@@ -412,9 +457,7 @@ class Average(FillMethod):
         cscore = class_scores(err, cls, np.ones(ng, dtype=bool))
         sc = pooled_scores(err, cscore[cls], np.array([len(s) for s in spans]), self.pool)
         sc = np.where(alive_g, sc, np.nan)
-        best = np.min(np.where(np.isfinite(sc), sc, np.inf), axis=1)
-        run = np.isfinite(sc) & (sc <= self.prune * best[:, None])
-        run[~np.isfinite(best), 0] = True         # a gap without any score takes the first candidate
+        run = _in_running(sc, self.prune)
         # every real gap sample, flat: its row and its gap
         g_a = np.array([g[1] for g in gaps_], dtype=np.int64)
         g_b = np.array([g[2] for g in gaps_], dtype=np.int64)
@@ -431,43 +474,162 @@ class Average(FillMethod):
             real[k] = self._call(names[k], pos, time, want, skeleton)[g_rows, g_cols]
             bad = np.bincount(g_id, weights=~np.isfinite(real[k]).all(axis=1), minlength=ng)
             fin[:, k] = run[:, k] & (bad == 0)
-        ok = fin & np.isfinite(sc)
-        s_ok = np.where(ok, sc, np.inf)
-        s0 = s_ok.min(axis=1, keepdims=True)
-        ok &= s_ok <= self.prune * s0
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            w = np.where(ok, (np.maximum(s0, 1e-12) / np.maximum(np.where(ok, sc, 1.0), 1e-12)) ** self.power, 0.0)
-        # a gap whose finite candidates have no score takes the first of them
-        lone = ~ok.any(axis=1) & fin.any(axis=1)
-        w[lone, np.argmax(fin[lone], axis=1)] = 1.0
-        tot_w = w.sum(axis=1, keepdims=True)
-        w = np.where(tot_w > 0, w / np.where(tot_w > 0, tot_w, 1.0), 0.0)
-        done = tot_w[:, 0] > 0
-        comb = np.zeros((g_rows.size, 3))
-        for k in np.flatnonzero((w > 0).any(axis=0)).tolist():
-            wk = w[g_id, k]
-            use = wk > 0
-            comb[use] += wk[use, None] * real[k][use]
         matched = np.array([nm in _EDGE_MATCHED for nm in names])
-        edge = done & (w[:, ~matched] > 0).any(axis=1) & (w[:, matched] > 0).any(axis=1)
-        if edge.any():
-            # the combination shifted, faded linearly across the gap, onto the edge-continuous
-            # candidates' own combination at the gap's first and last frame
-            wm = np.where(matched[None, :], w, 0.0)
-            wm /= np.where(wm.sum(axis=1, keepdims=True) > 0, wm.sum(axis=1, keepdims=True), 1.0)
-            ref = np.zeros_like(comb)
-            for k in np.flatnonzero((wm > 0).any(axis=0)).tolist():
-                wk = wm[g_id, k]
-                use = wk > 0
-                ref[use] += wk[use, None] * real[k][use]
-            first = np.concatenate([[0], np.cumsum(g_b - g_a)[:-1]])
-            last = first + (g_b - g_a) - 1
-            m_ = (g_b - g_a)[g_id]
-            u = np.where(m_ > 1, (g_rows - g_a[g_id]) / np.maximum(m_ - 1, 1), 0.0)[:, None]
-            d0 = (ref[first] - comb[first])[g_id]
-            d1 = (ref[last] - comb[last])[g_id]
-            on = edge[g_id]
-            comb[on] += ((1 - u) * d0 + u * d1)[on]
+        w, done = _weights(sc, fin, self.prune, self.power)
+        comb = _blend(w, done, real, g_a, g_b, g_rows, g_id, matched)
         put = done[g_id]
         out[g_rows[put], g_cols[put]] = comb[put]
+        if self.per != "joint" or not sp_a.size:
+            return out, None
+
+        # ---- the pseudo-gaps' own fills, each weighed with itself left out (pseudo_fills) ----
+        ns = sp_a.size
+        first_sp = np.concatenate([[0], np.cumsum(n_sp)[:-1]]).astype(np.int64)
+        two = n_sp[sp_gap] == 2
+        other = np.where(two, 2 * first_sp[sp_gap] + 1 - np.arange(ns), -1)
+        e_loo = np.where(two[:, None], serr[np.maximum(other, 0)], np.nan)   # the other pseudo-gap's errors
+        e_loo = np.where(allowed[sp_gap] & scored[np.maximum(other, 0)], e_loo, np.nan)
+        n_loo = two.astype(np.int64)
+        cs1 = _class_scores_loo(err_all, e_loo, cls, probe, sp_gap)
+        alive_s = keep_best(cs1, self.prune, self.keep) & allowed[sp_gap]
+        e2 = np.where(alive_s, e_loo, np.nan)
+        # (the class's other gaps keep the real pass's kept candidates: one pseudo-gap seldom
+        # changes which `keep` a class keeps; with one gap per class the class is this gap alone)
+        cs2 = _class_scores_loo(err, e2, cls, np.ones(ng, dtype=bool), sp_gap)
+        sc_s = np.where(alive_s, pooled_scores(e2, cs2, n_loo, self.pool), np.nan)
+        run_s = _in_running(sc_s, self.prune)
+        for k in range(nc):                 # a candidate in the running that was not scored there
+            need = run_s[:, k] & ~scored[:, k]
+            if need.any():
+                estimate(k, need)
+        bad = np.stack([np.bincount(s_span, weights=~np.isfinite(pest[k]).all(axis=1), minlength=ns)
+                        for k in range(nc)], axis=1)
+        w_s, done_s = _weights(sc_s, run_s & (bad == 0), self.prune, self.power)
+        comb_s = _blend(w_s, done_s, pest, sp_a, sp_b, s_rows, s_span, matched)
+        keep_s = done_s[s_span] & regular[sp_gap][s_span]
+        return out, PseudoFills(key=key, rows=s_rows[keep_s], cols=s_cols[keep_s],
+                                values=comb_s[keep_s])
+
+
+def _fingerprint(pos: NDArray[np.float64], fillable: NDArray[np.bool_]) -> bytes:
+    """A digest of the known values, the missing samples and ``fillable``: which call made a
+    :class:`PseudoFills`."""
+    h = hashlib.blake2b(digest_size=16)
+    nan = np.isnan(pos)
+    h.update(np.asarray(pos.shape, dtype=np.int64).tobytes())
+    h.update(np.packbits(nan).tobytes())
+    h.update(np.packbits(fillable).tobytes())
+    h.update(np.where(nan, 0.0, pos).tobytes())
+    return h.digest()
+
+
+@dataclass(frozen=True)
+class PseudoFills:
+    """What ``average`` wrote into the pseudo-gaps beside the gaps of one fill (the pseudo-gap
+    samples ``rows, cols`` and their ``values``): the fill :func:`skelfix.expected_error.expected_errors`
+    would otherwise make by running the whole average once more on them.
+
+    Each pseudo-gap is weighed as its gap is, with the evidence the gap had that does not come from
+    the pseudo-gap itself (leave-one-out): the gap's other pseudo-gap (if it has two), the class's
+    score over its other gaps and that other pseudo-gap, the candidates the class keeps chosen from
+    the same. The gap's own weights would be chosen *with* the pseudo-gap's error, an optimistic
+    estimate; running the average again on the pseudo-gaps chooses weights on pseudo-gaps of
+    pseudo-gaps, one of which falls on the real gap (missing), a pessimistic one.
+    """
+
+    key: bytes
+    rows: NDArray[np.int64]
+    cols: NDArray[np.int64]
+    values: NDArray[np.float64]
+
+    def matches(self, positions: NDArray[np.float64], fillable: NDArray[np.bool_]) -> bool:
+        pos = np.asarray(positions, dtype=np.float64)
+        fill_ = np.asarray(fillable, dtype=bool)
+        return pos.shape[:2] == fill_.shape and _fingerprint(pos, fill_) == self.key
+
+    def array(self, shape: tuple[int, ...]) -> NDArray[np.float64]:
+        """The fills as an array of ``shape`` ``(n_frames, n_joints, 3)``, NaN elsewhere."""
+        out = np.full(shape, np.nan)
+        out[self.rows, self.cols] = self.values
         return out
+
+
+def _in_running(sc: NDArray[np.float64], prune: float) -> NDArray[np.bool_]:
+    """The candidates run on each gap: a finite score within ``prune`` of the gap's best (the
+    first candidate on a gap without any score)."""
+    best = np.min(np.where(np.isfinite(sc), sc, np.inf), axis=1)
+    run = np.isfinite(sc) & (sc <= prune * best[:, None])
+    run[~np.isfinite(best), 0] = True         # a gap without any score takes the first candidate
+    return np.asarray(run, dtype=bool)
+
+
+def _weights(sc: NDArray[np.float64], fin: NDArray[np.bool_], prune: float, power: float
+             ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Per gap the normalised weights ``(best / score) ** power`` of the candidates that gave an
+    estimate (``fin``) within ``prune`` of the best of them, and whether the gap has any."""
+    ok = fin & np.isfinite(sc)
+    s_ok = np.where(ok, sc, np.inf)
+    s0 = s_ok.min(axis=1, keepdims=True)
+    ok &= s_ok <= prune * s0
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        w = np.where(ok, (np.maximum(s0, 1e-12) / np.maximum(np.where(ok, sc, 1.0), 1e-12)) ** power, 0.0)
+    # a gap whose finite candidates have no score takes the first of them
+    lone = ~ok.any(axis=1) & fin.any(axis=1)
+    w[lone, np.argmax(fin[lone], axis=1)] = 1.0
+    tot_w = w.sum(axis=1, keepdims=True)
+    w = np.where(tot_w > 0, w / np.where(tot_w > 0, tot_w, 1.0), 0.0)
+    return w, tot_w[:, 0] > 0
+
+
+def _blend(w: NDArray[np.float64], done: NDArray[np.bool_], est: NDArray[np.float64],
+           g_a: NDArray[np.int64], g_b: NDArray[np.int64], g_rows: NDArray[np.int64],
+           g_id: NDArray[np.int64], matched: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """The weighted combination of the candidates' estimates ``est`` ``(n_candidates, samples, 3)``
+    of the flat gap samples (``g_rows``, gap ``g_id`` of frames ``g_a .. g_b-1``), blended onto the
+    edge-continuous candidates' own combination at each gap's first and last frame."""
+    comb = np.zeros((g_rows.size, 3))
+    for k in np.flatnonzero((w > 0).any(axis=0)).tolist():
+        wk = w[g_id, k]
+        use = wk > 0
+        comb[use] += wk[use, None] * est[k][use]
+    edge = done & (w[:, ~matched] > 0).any(axis=1) & (w[:, matched] > 0).any(axis=1)
+    if edge.any():
+        # the combination shifted, faded linearly across the gap, onto the edge-continuous
+        # candidates' own combination at the gap's first and last frame
+        wm = np.where(matched[None, :], w, 0.0)
+        wm /= np.where(wm.sum(axis=1, keepdims=True) > 0, wm.sum(axis=1, keepdims=True), 1.0)
+        ref = np.zeros_like(comb)
+        for k in np.flatnonzero((wm > 0).any(axis=0)).tolist():
+            wk = wm[g_id, k]
+            use = wk > 0
+            ref[use] += wk[use, None] * est[k][use]
+        first = np.concatenate([[0], np.cumsum(g_b - g_a)[:-1]])
+        last = first + (g_b - g_a) - 1
+        m_ = (g_b - g_a)[g_id]
+        u = np.where(m_ > 1, (g_rows - g_a[g_id]) / np.maximum(m_ - 1, 1), 0.0)[:, None]
+        d0 = (ref[first] - comb[first])[g_id]
+        d1 = (ref[last] - comb[last])[g_id]
+        on = edge[g_id]
+        comb[on] += ((1 - u) * d0 + u * d1)[on]
+    return comb
+
+
+def _class_scores_loo(err: NDArray[np.float64], e_loo: NDArray[np.float64], cls: NDArray[np.int64],
+                      sel: NDArray[np.bool_], owner: NDArray[np.int64]) -> NDArray[np.float64]:
+    """:func:`class_scores` of the class of each row's gap ``owner`` with that gap's row of ``err``
+    replaced by the row's ``e_loo`` (the evidence left when one pseudo-gap is left out)."""
+    lr = _log_ratios(err)
+    nc = err.shape[1]
+    ncls = int(cls.max()) + 1 if cls.size else 0
+    ok = sel & np.isfinite(lr).all(axis=1)
+    tot = np.zeros((ncls, nc))
+    cnt = np.zeros(ncls)
+    np.add.at(tot, cls[ok], lr[ok])
+    np.add.at(cnt, cls[ok], 1.0)
+    lr1 = _log_ratios(e_loo)
+    ok1 = sel[owner] & np.isfinite(lr1).all(axis=1)
+    c = cls[owner]
+    t = tot[c] - np.where(ok[owner, None], lr[owner], 0.0) + np.where(ok1[:, None], lr1, 0.0)
+    k = cnt[c] - ok[owner] + ok1
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        return np.where(k[:, None] > 0.5, np.exp(t / np.maximum(k, 1.0)[:, None]), np.nan)
