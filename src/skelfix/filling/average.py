@@ -496,9 +496,14 @@ class Average(FillMethod):
         # (the class's other gaps keep the real pass's kept candidates: one pseudo-gap seldom
         # changes which `keep` a class keeps; with one gap per class the class is this gap alone)
         cs2 = _class_scores_loo(err, e2, cls, np.ones(ng, dtype=bool), sp_gap)
-        sc_s = np.where(alive_s, pooled_scores(e2, cs2, n_loo, self.pool), np.nan)
+        # a candidate the gap's own rule shuts out stays out: one not scored beside the gap (not a
+        # probe) counts there as failing (see _log_ratios) wherever a kept candidate was scored
+        own_g = np.zeros((ng, nc), dtype=bool)
+        own_g[sp_gap] = scored
+        shut = ~own_g & (alive_g & own_g & np.isfinite(err_all)).any(axis=1, keepdims=True)
+        sc_s = np.where(alive_s & ~shut[sp_gap], pooled_scores(e2, cs2, n_loo, self.pool), np.nan)
         run_s = _in_running(sc_s, self.prune)
-        for k in range(nc):                 # a candidate in the running that was not scored there
+        for k in range(nc):   # a candidate in the running that was not scored there
             need = run_s[:, k] & ~scored[:, k]
             if need.any():
                 estimate(k, need)
