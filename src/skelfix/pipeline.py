@@ -281,7 +281,8 @@ def repair(
         Put an ``expected_error_mm`` on every filled span of the report (default): the same method
         fills same-length pseudo-gaps cut into the observed data beside each gap and their mean
         error is reported (:func:`expected_errors`; smoothing is not included). About doubles the
-        fill time; False skips it.
+        fill time (``average`` hands over the pseudo-gap fills it made while scoring its
+        candidates instead, see :meth:`skelfix.filling.average.Average.pseudo_fills`); False skips it.
     swap_back
         When ``left_right_swap`` is among ``reasons``: exchange each swapped left/right pair back
         (:func:`skelfix.detect.swap_back`; the tracker measured both joints, on the wrong sides)
