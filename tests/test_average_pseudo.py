@@ -133,3 +133,28 @@ def test_repair_with_average_fills_once(monkeypatch):
     assert len(filled) == len(SPANS)
     assert all(f["expected_error_from"] == "pseudo-gaps beside it" and f["expected_error_mm"] > 0
                for f in filled)
+
+
+def test_an_exact_candidate_gives_an_expected_error_of_about_zero():
+    # every joint fixed in a turning, walking body frame: rigid fill is exact on every gap and
+    # pseudo-gap, the interpolants are not; the average's own pseudo-gap fills say so
+    sk = skeletons.get("azure_kinect")
+    rng = np.random.default_rng(0)
+    local = rng.normal(0, 0.3, (sk.n_joints, 3))
+    n = 150
+    t = np.arange(n) / 30.0
+    ang = 1.5 * t + 0.6 * np.sin(2.3 * t)
+    c, s = np.cos(ang), np.sin(ang)
+    rot = np.zeros((n, 3, 3))
+    rot[:, 0, 0], rot[:, 0, 2], rot[:, 2, 0], rot[:, 2, 2] = c, s, -s, c
+    rot[:, 1, 1] = 1.0
+    truth = np.einsum("nij,kj->nki", rot, local) + np.stack([0.4 * t, 0 * t, 0.1 * t**2], 1)[:, None]
+    pos, fill = _cut(truth, [(7, 60, 75), (14, 40, 46), (22, 100, 112)])
+    avg = get_method("average", candidates=("linear", "pchip", "rigid"))
+    avg.fill_array(pos.copy(), t, fillable=fill, skeleton=sk)
+    m = Motion(positions=pos, time=t, skeleton=sk)
+    got = expected_errors(m, fill, avg, constrain=False)
+    assert avg.pseudo_fills(pos, fill) is not None and len(got) == 3
+    assert all(e["n_pseudo_gaps"] == 2 and e["expected_error_mm"] < 1e-6 for e in got)
+    lin = expected_errors(m, fill, get_method("linear"), constrain=False)
+    assert min(e["expected_error_mm"] for e in lin) > 1.0

@@ -32,6 +32,11 @@ are run on windows of ``context_s`` seconds around the gaps that need them, in c
 ``chunk_s`` seconds of gaps (once on the whole take when the windows would cover half of it; the
 learned ``prior``, whose cost is per call, always so), so a long take costs in proportion to its
 gaps, not to its length squared.
+
+Expected error: each call also combines the candidates' estimates of every pseudo-gap (those the
+scoring made) into the average's own fill of it, weighed by the gap's rule with that pseudo-gap
+left out of the evidence, and keeps it for :meth:`Average.pseudo_fills`; the repair's
+expected-error pass takes it instead of running the average once more (:class:`PseudoFills`).
 """
 
 from __future__ import annotations
