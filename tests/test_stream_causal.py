@@ -36,7 +36,9 @@ def test_a_gap_that_closes_inside_the_lookahead_is_filled_two_sided(method):
     pos[a:b, j] = np.nan
     cut = m.replace(positions=pos)
     k3 = run_causal(cut, lookahead=3, method=method, max_gap_s=1.0)
-    k0 = run_causal(cut, lookahead=0, method=method, max_gap_s=1.0)
+    # purely causal, with the joint's own velocity only (the pose model, which sees the other
+    # joints' circles, would guess this regular motion well)
+    k0 = run_causal(cut, lookahead=0, method=method, max_gap_s=1.0, model="position")
     err3 = np.linalg.norm(k3.positions[a:b, j] - m.positions[a:b, j], axis=-1).max()
     err0 = np.linalg.norm(k0.positions[a:b, j] - m.positions[a:b, j], axis=-1).max()
     offline = skelfix.fill(cut, method=method, max_gap_s=1.0)

@@ -38,7 +38,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import cho_factor, cho_solve
 
 from .._errors import DataError, check_param
 from ..filling import get_method
@@ -75,6 +74,16 @@ _POSE_RIDGE = 0.1
 # little while the model was learned (a leg while the hands worked) is not swung by a pose of the
 # other joints the model never saw
 _POSE_CLAMP = 0.1
+# model="pose": the lost joint's estimate is a blend of three predictions (hold its last position,
+# move on with its damped velocity, the pose model), weighted per horizon by the inverse of each
+# one's mean squared error when back-tested on the buffered window (every observed frame of the
+# joint taken as the start of a pretend gap, the frame h later as the truth; the pose model's
+# residuals are leave-one-out). Horizons 1.._BT_H frames; a horizon with fewer than _BT_MIN
+# back-test pairs takes the weights of the previous one (none at all: the fixed hand-over).
+_BT_H = 30
+_BT_HS = np.array([1, 2, 3, 4, 6, 9, 13, 19, 30])   # the horizons back-tested
+_BT_MIN = 4
+_BACKTESTS = ("shrink", "blend", None)
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,6 +203,7 @@ class _Body:
         # coordinates are taken relative to, the ridge weights and means, and the offset at the start
         self.px_on = np.zeros(j, dtype=bool)
         self.px_feat = np.zeros((j, j), dtype=bool)
+        self.px_fidx: list[NDArray[np.int64]] = [np.zeros(0, dtype=np.int64)] * j   # the same, as indices
         self.px_anchor = np.zeros(j, dtype=np.int64)
         self.px_w = np.zeros((j, 3 * j, 3))
         self.px_xm = np.zeros((j, 3 * j))
@@ -201,6 +211,10 @@ class _Body:
         self.px_off = np.zeros((j, 3))
         self.px_lo = np.zeros((j, 3))              # range of the offset in the training frames
         self.px_hi = np.zeros((j, 3))
+        # back-tested blend weights per joint and horizon (hold, velocity, pose), and the frame time
+        self.bt_on = np.zeros(j, dtype=bool)
+        self.bt_w = np.ones((j, _BT_H + 1, 5))
+        self.bt_dt = np.ones(j)
         # model="prior": the prior's estimate of the lost joints in the frame being emitted
         self.pr_row: NDArray[np.float64] | None = None
         # online jump test (max_speed_mps): each joint's last accepted observed sample
@@ -354,6 +368,7 @@ class Compensator:
         acceleration: bool = False,
         model: str = "pose",
         handover_s: float = 0.15,
+        backtest: str | None = "shrink",
         relative: bool = False,
         blend_frames: int = 3,
         leave_after_s: float = 0.5,
@@ -383,6 +398,7 @@ class Compensator:
                     f"an int in 2..{_OUT_KEEP}")
         check_param(fn, "model", model, model in _MODELS,
                     "'bone', 'position', 'mixed', 'prior', or 'pose' (the default)")
+        check_param(fn, "backtest", backtest, backtest in _BACKTESTS, "'shrink', 'blend' or None")
         check_param(fn, "handover_s", handover_s,
                     isinstance(handover_s, (int, float)) and handover_s > 0, "a float > 0")
         check_param(fn, "leave_after_s", leave_after_s,
@@ -415,12 +431,16 @@ class Compensator:
         self.relative = bool(relative)
         self.model = model
         self._pose = model == "pose"
+        self.backtest = backtest
         self._mixed = model in ("mixed", "pose", "prior")
         # model="prior": the registered learned prior, asked through the fill contract on the
         # mirrored buffer (stream._window_model)
         self._prior = get_method("prior") if model == "prior" else None
         # what the pose models started in the frame being emitted share (see _start_pose)
         self._pose_cache: dict[Any, Any] = {}
+        self._bt_res: tuple[NDArray[np.int64], NDArray[np.float64]] | None = None
+        # joints whose pose model was learned in the frame being emitted, for _backtest
+        self._bt_pending: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
         self.handover_s = float(handover_s)
         self.leave_after_s = float(leave_after_s)
         nj = skeleton.n_joints
@@ -716,6 +736,20 @@ class Compensator:
                 widx = np.arange(lo, e + 1) % s.cap
                 s.pr_row = mirrored_fill_row(self._prior, s.pos[widx], s.time[widx], want,
                                              self.skeleton)
+        # the extrapolations that start in this frame are set up first, so that their pose models'
+        # back-tests run together (one window, every joint at once)
+        start = todo & missing & ~s.ex_active
+        if fill_row is not None:
+            start &= ~np.isfinite(fill_row[:, 0])
+        no_start = np.zeros(nj, dtype=bool)
+        if start.any():
+            self._bt_pending = {}
+            for j in np.flatnonzero(start).tolist():
+                s.blend_left[j] = 0
+                no_start[j] = not self._start_extrapolation(s, j, t, obs_e, e, last)
+            if self._bt_pending:
+                self._backtest(s, self._bt_pending)
+                self._bt_pending = {}
         for j in self._order[todo[self._order]].tolist():
             if obs_e[j]:
                 if s.ex_active[j]:
@@ -745,7 +779,7 @@ class Compensator:
                 filled[j] = True
                 continue
             if not s.ex_active[j]:
-                if not self._start_extrapolation(s, j, t, obs_e, e, last):
+                if no_start[j] or not self._start_extrapolation(s, j, t, obs_e, e, last):
                     continue
             ex = self._extrapolate(s, j, t, pos)
             if ex is None:
@@ -840,8 +874,12 @@ class Compensator:
             if rows.size:
                 self._fit(s, j, times[rows] - times[-1], hist[rows] - hist[-1])
         s.px_on[j] = False
+        s.bt_on[j] = False
         if self._pose:
+            self._bt_res = None
             self._start_pose(s, j, obs_e, e, last, hist[-1], ring[-1])
+            if s.px_on[j] and self._bt_res is not None and self.backtest is not None:
+                self._bt_pending[j] = self._bt_res
         s.ex_active[j] = True
         s.ramp_first[j] = -1
         return True
@@ -887,14 +925,23 @@ class Compensator:
             xc = x - xm
             k = xc @ xc.T
             lam = _POSE_RIDGE * float(np.trace(k)) / rows.size + 1e-12
-            k[np.diag_indices_from(k)] += lam
-            hit = cache[key] = (pw, xm, xc, cho_factor(k, lower=True, check_finite=False))
-        pw, xm, xc, cf = hit
+            cache["lam", key] = lam
+            k.flat[:: rows.size + 1] += lam
+            # the inverse (one LAPACK call, faster here than a Cholesky solve with an identity)
+            # gives the solve and the diagonal: 1 - leverage of each training row (ridge hat
+            # matrix I - lam (K + lam I)^-1, plus the mean's 1/n), the leave-one-out residual
+            # being the residual over it
+            kinv = np.linalg.inv(k)
+            keep = np.maximum(lam * np.diag(kinv) - 1.0 / rows.size, 1e-3)
+            hit = cache[key] = (pw, xm, xc, kinv, keep)
+        pw, xm, xc, kinv, keep = hit
         y = pw[:, j] - pw[:, a]
         ym = y.mean(axis=0)
-        w = xc.T @ cho_solve(cf, y - ym, check_finite=False)
+        alpha = kinv @ (y - ym)
+        w = xc.T @ alpha
         m3 = w.shape[0]
         s.px_feat[j] = feat
+        s.px_fidx[j] = np.flatnonzero(feat)
         s.px_anchor[j] = a
         s.px_w[j, :m3] = w
         s.px_xm[j, :m3] = xm
@@ -908,17 +955,105 @@ class Compensator:
             s.px_on[j] = False
         else:
             s.px_off[j] = x_last - p0
+            # leave-one-out residuals of the training rows (fitted = y - lam * alpha; unclamped)
+            res = np.full((idx.size, 3), np.nan)
+            res[rows] = (cache["lam", key] * alpha) / keep[:, None] if ("lam", key) in cache else np.nan
+            self._bt_res = (idx, res)
+
+    def _backtest(self, s: _Body, pending: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]]) -> None:
+        """How far to trust each motion of the lost joints just started, per horizon (``model="pose"``).
+
+        ``pending`` maps each joint whose pose model was learned in this frame to the buffered
+        window ``idx`` and the model's leave-one-out residuals ``res`` (``(len(idx), 3)``, NaN off
+        its training rows). Every frame ``r`` of the window where the joint was observed is taken
+        as the last frame before a pretend gap and the observed frame ``r + h`` as its truth, for
+        the horizons ``_BT_HS``; the displacement ``x[r+h] - x[r]`` is compared with what *hold*
+        (0), the *velocity* (``v_r g(τ)``: ``v_r`` fitted over the ``fit_frames`` frames ending
+        at ``r`` as when a gap starts, ``g`` the damped integral) and the *pose* model
+        (``P[r+h] - P[r]``, ``P = x - res``) predict. Per horizon: the least-squares scale of the
+        velocity and of the pose prediction, in [0, 1], and the three predictions' inverse mean
+        squared errors, normalised. A horizon with fewer than ``_BT_MIN`` pairs takes the factors
+        of the one below it. All joints of the frame are done at once (one window).
+        """
+        js = list(pending)
+        idx = pending[js[0]][0]
+        if any(pending[j][0] is not idx for j in js):
+            for j in js:
+                self._backtest(s, {j: pending[j]})
+            return
+        jj = np.array(js)
+        x = s.pos[idx][:, jj]                           # (n, m, 3)
+        res = np.stack([pending[j][1] for j in js], axis=1)
+        tm = s.time[idx]
+        n = x.shape[0]
+        hmax = min(_BT_H, n - 1)
+        nf = self.fit_frames
+        if hmax < 1 or n < nf + 1:
+            return
+        # the velocity fitted at each row over the nf rows ending there (all observed: else NaN)
+        v = np.full(x.shape, np.nan)
+        r0 = np.arange(nf - 1, n)
+        num = np.zeros((r0.size,) + x.shape[1:])
+        den = np.zeros(r0.size)
+        for q in range(1, nf):
+            tau = tm[r0 - q] - tm[r0]
+            num += tau[:, None, None] * (x[r0 - q] - x[r0])
+            den += tau * tau
+        v[r0] = num / den[:, None, None]
+        hs = _BT_HS[_BT_HS <= hmax]
+        src = np.arange(n)[None, :]
+        dst = src + hs[:, None]                          # (H, n)
+        inside = dst < n
+        dst = np.minimum(dst, n - 1)
+        tau = tm[dst] - tm[src]
+        g = tau if self.damping_s is None else self.damping_s * (1.0 - np.exp(-tau / self.damping_s))
+        d = x[dst] - x[src]                              # (H, n, m, 3) the truth's displacement
+        pv = v[src] * g[..., None, None]
+        pp = d - (res[dst] - res[src])
+        # NaN wherever a sample, the velocity or a residual is missing
+        valid = inside[..., None] & np.isfinite(pv[..., 0] + pp[..., 0])
+        cnt = valid.sum(axis=1)                          # (H, m)
+        good = cnt >= _BT_MIN
+        vm = valid[..., None]
+        d = np.where(vm, d, 0.0)
+        pv = np.where(vm, pv, 0.0)
+        pp = np.where(vm, pp, 0.0)
+
+        def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+            return np.einsum("hnmc,hnmc->hm", a, b)
+
+        cv = np.clip(dot(d, pv) / np.maximum(dot(pv, pv), 1e-12), 0.0, 1.0)
+        cp = np.clip(dot(d, pp) / np.maximum(dot(pp, pp), 1e-12), 0.0, 1.0)
+        ev, ep = d - pv, d - pp
+        mse = np.stack((dot(d, d), dot(ev, ev), dot(ep, ep)), axis=-1) / np.maximum(cnt, 1)[..., None]
+        iw = 1.0 / (mse + 1e-8)                          # 1e-8 m^2: (0.1 mm)^2
+        iw /= iw.sum(axis=-1, keepdims=True)
+        fac = np.concatenate((cv[..., None], cp[..., None], iw), axis=-1)   # (H, m, 5)
+        # each horizon from the nearest judged one at or below it (beyond the last: the last)
+        hh = np.arange(hs.size)[:, None]
+        near = np.maximum.accumulate(np.where(good, hh, 0), axis=0)        # (H, m)
+        pick = near[np.searchsorted(hs, np.arange(1, _BT_H + 1), side="right") - 1]   # (_BT_H, m)
+        cols = np.arange(jj.size)[None, :]
+        w = fac[pick, cols]                              # (_BT_H, m, 5)
+        ok = good[0]
+        dt = float(tm[-1] - tm[0]) / (n - 1) if tm[-1] > tm[0] else 1.0 / 30
+        for c, j in enumerate(js):
+            if ok[c]:                                    # else: the first horizon cannot be judged
+                s.bt_w[j, 1:] = w[:, c]
+                s.bt_w[j, 0] = w[0, c]
+                s.bt_dt[j] = dt
+                s.bt_on[j] = True
 
     def _pose_at(self, s: _Body, j: int, pos: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """The pose model's estimate of joint ``j`` in the frame ``pos``; None if a feature is missing."""
-        f = pos[s.px_feat[j]]
-        if not np.isfinite(f).all():
-            return None
-        c = pos[s.px_anchor[j]]
-        x = (f - c).ravel()
+        f = pos[s.px_fidx[j]]
+        x = (f - pos[s.px_anchor[j]]).ravel()
         m3 = x.size
-        y = np.clip(s.px_ym[j] + (x - s.px_xm[j, :m3]) @ s.px_w[j, :m3], s.px_lo[j], s.px_hi[j])
-        return c + y + s.px_off[j]
+        y = s.px_ym[j] + (x - s.px_xm[j, :m3]) @ s.px_w[j, :m3]
+        if not math.isfinite(float(y.sum())):
+            return None                    # a feature is missing (NaN spreads through the product)
+        y = np.minimum(np.maximum(y, s.px_lo[j]), s.px_hi[j])
+        return pos[s.px_anchor[j]] + y + s.px_off[j]
 
     def _fit(self, s: _Body, j: int, tau: NDArray[np.float64], y: NDArray[np.float64]) -> None:
         """Least-squares ``y ≈ v·τ + ½a·τ²`` (a only with enough frames and ``acceleration``)."""
@@ -950,7 +1085,18 @@ class Compensator:
             if pe is not None:
                 # the joint's own velocity first, handing over to the pose model
                 wb = 1.0 - math.exp(-tau / self.handover_s)
-                return wb * pe + (1.0 - wb) * (s.ex_qbase[j] + s.ex_qvel[j] * g)
+                q0 = s.ex_qbase[j]
+                if s.bt_on[j]:
+                    # each motion scaled by how well it predicted this joint on the take so far
+                    h = min(_BT_H, max(1, int(round(tau / s.bt_dt[j]))))
+                    cv, cp, _, iv, ip = s.bt_w[j, h].tolist()
+                    dv = s.ex_qvel[j] * g
+                    if self.backtest == "blend":
+                        # the hand-over's first part a blend of hold, velocity and pose model
+                        return q0 + wb * cp * (pe - q0) + (1.0 - wb) * (iv * dv + ip * (pe - q0))
+                    # each motion scaled by how well it predicted this joint on the take so far
+                    return q0 + wb * cp * (pe - q0) + (1.0 - wb) * cv * dv
+                return wb * pe + (1.0 - wb) * (q0 + s.ex_qvel[j] * g)
         mode = s.ex_mode[j]
         if mode == 1:
             p = int(self._parents[j])

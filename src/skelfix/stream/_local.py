@@ -106,8 +106,11 @@ def fill_row(kind: str, pos: NDArray[np.float64], obs: NDArray[np.bool_], time: 
     ml = np.where(first[:, None], 0.0, (xa - xa2) / hl[:, None])
     mr = np.where(last[:, None], 0.0, (xb2 - xb) / hr[:, None])
     # derivative at a: interior knot, or the first knot (edge formula over (a, b), (b, b2))
-    da = np.where(first[:, None], _edge(h, hr, m, mr), _inner(hl, h, ml, m))
-    db = np.where(last[:, None], _edge(h, hl, m, ml), _inner(h, hr, m, mr))
+    # (each formula evaluated only where some joint needs it)
+    da = (_inner(hl, h, ml, m) if not first.any() else _edge(h, hr, m, mr) if first.all()
+          else np.where(first[:, None], _edge(h, hr, m, mr), _inner(hl, h, ml, m)))
+    db = (_inner(h, hr, m, mr) if not last.any() else _edge(h, hl, m, ml) if last.all()
+          else np.where(last[:, None], _edge(h, hl, m, ml), _inner(h, hr, m, mr)))
     two = first & last                                   # two knots only: a straight line
     da = np.where(two[:, None], m, da)
     db = np.where(two[:, None], m, db)
