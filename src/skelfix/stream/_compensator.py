@@ -19,7 +19,9 @@ How it works, per body:
   lost limb moves on with the body that is still seen); where that model cannot be learned,
   ``model="mixed"``: its own velocity handing over to the bone's angular velocity about its
   repaired parent at the bone length learned so far (the paper's dynamic estimate). Velocities
-  fade with time constant ``damping_s`` so a long gap does not spin the limb away;
+  fade with time constant ``damping_s`` so a long gap does not spin the limb away, and each
+  motion is scaled by how well it predicted the joint in pretend gaps of the buffered frames
+  (``backtest``);
 * when such a gap closes inside the look-ahead, the output eases from the extrapolation to
   the window fill over the frames left before the joint returns; when it closes with no frame left
   to ramp over (``lookahead=0``, or a gap longer than the window), the offset is blended out over the
@@ -215,6 +217,7 @@ class _Body:
         self.bt_on = np.zeros(j, dtype=bool)
         self.bt_w = np.ones((j, _BT_H + 1, 5))
         self.bt_dt = np.ones(j)
+        self.bt_todo: list[tuple[list[int], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
         # model="prior": the prior's estimate of the lost joints in the frame being emitted
         self.pr_row: NDArray[np.float64] | None = None
         # online jump test (max_speed_mps): each joint's last accepted observed sample
@@ -303,6 +306,15 @@ class Compensator:
     handover_s
         Time constant (s) of the hand-over of ``model="mixed"``, ``"pose"`` and ``"prior"``
         (default 0.15).
+    backtest
+        ``model="pose"``: how far each motion of the hand-over is trusted. ``"shrink"``
+        (default): when a gap starts, the joint's damped velocity and the pose model are
+        back-tested on the buffered frames (each observed frame the start of a pretend gap; the
+        pose model's leave-one-out residuals) and each is scaled, per horizon, by its
+        least-squares fit there, in [0, 1], so a still joint whose last velocity is jitter
+        stays still. ``"blend"``: also blends hold, velocity and pose by their back-tested
+        inverse mean squared errors in the hand-over's first part. None: the plain hand-over.
+        The back-test runs one frame after the gap starts (docs/streaming.md).
     relative
         Extrapolate a bone's motion relative to its parent bone (the parent bone's turn since the
         gap began, taken from the parent's repaired positions, is applied on top); False: in the
@@ -603,6 +615,8 @@ class Compensator:
         s.n_out = e + 1
         self.stats["emitted"] += 1
         nj = obs_e.shape[0]
+        if s.bt_todo:
+            self._run_backtests(s)
         if obs_e.all() and not s.blend_left.any() and not s.ex_active.any():
             pos = s.pos[i].copy()
             self._push_out(s, pos, t)
@@ -961,7 +975,7 @@ class Compensator:
             self._bt_res = (idx, res)
 
     def _backtest(self, s: _Body, pending: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]]) -> None:
-        """How far to trust each motion of the lost joints just started, per horizon (``model="pose"``).
+        """Queue the back-test of the lost joints just started (run by the body's next frame).
 
         ``pending`` maps each joint whose pose model was learned in this frame to the buffered
         window ``idx`` and the model's leave-one-out residuals ``res`` (``(len(idx), 3)``, NaN off
@@ -972,8 +986,9 @@ class Compensator:
         at ``r`` as when a gap starts, ``g`` the damped integral) and the *pose* model
         (``P[r+h] - P[r]``, ``P = x - res``) predict. Per horizon: the least-squares scale of the
         velocity and of the pose prediction, in [0, 1], and the three predictions' inverse mean
-        squared errors, normalised. A horizon with fewer than ``_BT_MIN`` pairs takes the factors
-        of the one below it. All joints of the frame are done at once (one window).
+        squared errors, normalised (``backtest="blend"`` only). A horizon with fewer than
+        ``_BT_MIN`` pairs takes the factors of the one below it. All joints of the frame are done
+        at once (one window), by :meth:`_backtest_now`.
         """
         js = list(pending)
         idx = pending[js[0]][0]
@@ -982,9 +997,22 @@ class Compensator:
                 self._backtest(s, {j: pending[j]})
             return
         jj = np.array(js)
-        x = s.pos[idx][:, jj]                           # (n, m, 3)
-        res = np.stack([pending[j][1] for j in js], axis=1)
-        tm = s.time[idx]
+        # the window as it is now (the ring moves on), for the next frame of this body
+        s.bt_todo.append((js, s.pos[idx][:, jj], np.stack([pending[j][1] for j in js], axis=1),
+                          s.time[idx].copy()))
+
+    def _run_backtests(self, s: _Body) -> None:
+        """The back-tests queued by the previous frame of ``s`` (spread over two frames, so that a
+        gap's start and its back-test do not add up in one frame): until then the factors are 1."""
+        todo, s.bt_todo = s.bt_todo, []
+        for js, x, res, tm in todo:
+            live = [c for c, j in enumerate(js) if s.ex_active[j] and s.px_on[j]]
+            if live:
+                self._backtest_now(s, [js[c] for c in live], x[:, live], res[:, live], tm)
+
+    def _backtest_now(self, s: _Body, js: list[int], x: NDArray[np.float64], res: NDArray[np.float64],
+                      tm: NDArray[np.float64]) -> None:
+        jj = np.array(js)
         n = x.shape[0]
         hmax = min(_BT_H, n - 1)
         nf = self.fit_frames
@@ -1024,10 +1052,13 @@ class Compensator:
 
         cv = np.clip(dot(d, pv) / np.maximum(dot(pv, pv), 1e-12), 0.0, 1.0)
         cp = np.clip(dot(d, pp) / np.maximum(dot(pp, pp), 1e-12), 0.0, 1.0)
-        ev, ep = d - pv, d - pp
-        mse = np.stack((dot(d, d), dot(ev, ev), dot(ep, ep)), axis=-1) / np.maximum(cnt, 1)[..., None]
-        iw = 1.0 / (mse + 1e-8)                          # 1e-8 m^2: (0.1 mm)^2
-        iw /= iw.sum(axis=-1, keepdims=True)
+        if self.backtest == "blend":
+            ev, ep = d - pv, d - pp
+            mse = np.stack((dot(d, d), dot(ev, ev), dot(ep, ep)), axis=-1) / np.maximum(cnt, 1)[..., None]
+            iw = 1.0 / (mse + 1e-8)                      # 1e-8 m^2: (0.1 mm)^2
+            iw /= iw.sum(axis=-1, keepdims=True)
+        else:
+            iw = np.zeros(cv.shape + (3,))
         fac = np.concatenate((cv[..., None], cp[..., None], iw), axis=-1)   # (H, m, 5)
         # each horizon from the nearest judged one at or below it (beyond the last: the last)
         hh = np.arange(hs.size)[:, None]
