@@ -1047,8 +1047,13 @@ class Compensator:
         pv = np.where(vm, pv, 0.0)
         pp = np.where(vm, pp, 0.0)
 
+        hn, nn, mm = d.shape[:3]
+        ones = np.ones(nn)
+
         def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-            return np.einsum("hnmc,hnmc->hm", a, b)
+            # sum over frames and coordinates, (H, m); a product with ones is several times
+            # faster here than np.einsum or a reduction over two strided axes
+            return (ones @ (a * b).reshape(hn, nn, mm * 3)).reshape(hn, mm, 3).sum(axis=-1)
 
         cv = np.clip(dot(d, pv) / np.maximum(dot(pv, pv), 1e-12), 0.0, 1.0)
         cp = np.clip(dot(d, pp) / np.maximum(dot(pp, pp), 1e-12), 0.0, 1.0)
