@@ -76,12 +76,13 @@ _POSE_RIDGE = 0.1
 # little while the model was learned (a leg while the hands worked) is not swung by a pose of the
 # other joints the model never saw
 _POSE_CLAMP = 0.1
-# model="pose": the lost joint's estimate is a blend of three predictions (hold its last position,
-# move on with its damped velocity, the pose model), weighted per horizon by the inverse of each
-# one's mean squared error when back-tested on the buffered window (every observed frame of the
-# joint taken as the start of a pretend gap, the frame h later as the truth; the pose model's
-# residuals are leave-one-out). Horizons 1.._BT_H frames; a horizon with fewer than _BT_MIN
-# back-test pairs takes the weights of the previous one (none at all: the fixed hand-over).
+# model="pose", backtest=: the two motions of the hand-over (the joint's damped velocity, the pose
+# model's displacement) are scaled per horizon by their least-squares fit when back-tested on the
+# buffered window (every observed frame of the joint the start of a pretend gap, the frame h later
+# its truth; the pose model's residuals leave-one-out), in [0, 1]; "blend" also weighs hold,
+# velocity and pose by inverse mean squared error. Horizons _BT_HS (up to _BT_H frames; those in
+# between take the factor below them); a horizon with fewer than _BT_MIN pairs takes the one below
+# it (the first one too few: the plain hand-over).
 _BT_H = 30
 _BT_HS = np.array([1, 2, 3, 4, 6, 9, 13, 19, 30])   # the horizons back-tested
 _BT_MIN = 4
@@ -213,7 +214,8 @@ class _Body:
         self.px_off = np.zeros((j, 3))
         self.px_lo = np.zeros((j, 3))              # range of the offset in the training frames
         self.px_hi = np.zeros((j, 3))
-        # back-tested blend weights per joint and horizon (hold, velocity, pose), and the frame time
+        # back-test per joint and horizon (velocity and pose factors; hold / velocity / pose
+        # weights of "blend"), the frame period it was made with, and the queue for the next frame
         self.bt_on = np.zeros(j, dtype=bool)
         self.bt_w = np.ones((j, _BT_H + 1, 5))
         self.bt_dt = np.ones(j)
