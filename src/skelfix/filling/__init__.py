@@ -31,6 +31,7 @@ _MODULES = (
     "auto",
     "prior",       # learned pose prior (weights in skelfix/data/prior_weights.npz)
     "lds",         # low-rank time-delay (Hankel) completion, EM on the observed entries
+    "hankel",      # time-delay embedded low-rank completion (missing-data M-SSA) around the gaps
     "average",     # model averaging over the others
     "peers",       # adapters to installed peer packages (gapfill); register only when importable
 )
