@@ -332,8 +332,9 @@ def _complete(y0: NDArray[np.float64], miss: NDArray[np.bool_], lags: int, strid
     if not miss.any():
         return y
     U = _left_basis(embed(y, lags, stride), rank)
+    pats = _patterns(miss)
     for _ in range(n_iter):
-        new = _impute(y, miss, U, lags, stride, ridge, y0)
+        new = _impute(y, pats, U, lags, stride, ridge, y0)
         step = float(np.abs(new[miss] - y[miss]).max())
         y = y + _RELAX * (new - y)
         if step < tol:
@@ -359,11 +360,20 @@ def _left_basis(x: NDArray[np.float64], r: int, /) -> NDArray[np.float64]:
     return np.asarray(np.linalg.qr(u)[0])
 
 
-def _impute(y: NDArray[np.float64], miss: NDArray[np.bool_], U: NDArray[np.float64], lags: int,
-            stride: int, ridge: float, anchor: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The missing entries of ``y`` ``(n, d)`` that make every lagged copy of each column lie nearest
-    the span of ``U`` (the embedding's rank-r column space), pulled toward ``anchor`` with weight
-    ``ridge`` per lag.
+def _patterns(miss: NDArray[np.bool_], /) -> list[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]]:
+    """The columns of ``miss`` that share a missing pattern: ``(columns, missing rows, observed rows)``."""
+    pats, which = np.unique(miss.T, axis=0, return_inverse=True)
+    which = which.reshape(-1)
+    return [(np.flatnonzero(which == i), np.flatnonzero(pat), np.flatnonzero(~pat))
+            for i, pat in enumerate(pats) if pat.any()]
+
+
+def _impute(y: NDArray[np.float64], pats: list[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]],
+            U: NDArray[np.float64], lags: int, stride: int, ridge: float,
+            anchor: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The missing entries of ``y`` ``(n, d)`` (``pats``: :func:`_patterns`) that make every lagged
+    copy of each column lie nearest the span of ``U`` (the embedding's rank-r column space), pulled
+    toward ``anchor`` with weight ``ridge`` per lag.
 
     The residual ``||(I - U U^T) embed(y)||^2`` is, column by column, the quadratic form
     ``y_c^T A y_c`` with ``A = sum_lag S^T (I - U U^T) S`` (``S`` picks the lag's rows), so with
@@ -371,23 +381,22 @@ def _impute(y: NDArray[np.float64], miss: NDArray[np.bool_], U: NDArray[np.float
     """
     n = y.shape[0]
     k = U.shape[0]
-    P = U @ U.T
-    A = np.zeros((n, n))
+    rows = np.unique(np.concatenate([m for _, m, _ in pats]))   # only A's rows of missing frames
+    where = np.full(n, -1, dtype=np.intp)
+    where[rows] = np.arange(rows.size)
+    A = np.zeros((rows.size, n))
     for lag in range(lags):
         s0 = lag * stride
-        A[s0:s0 + k, s0:s0 + k] -= P
-        A[np.arange(s0, s0 + k), np.arange(s0, s0 + k)] += 1.0
+        r = rows - s0
+        v = (r >= 0) & (r < k)
+        A[np.flatnonzero(v), s0:s0 + k] -= U[r[v]] @ U.T
+        A[np.flatnonzero(v), rows[v]] += 1.0
     lam = ridge * lags
     out = y.copy()
-    pats, which = np.unique(miss.T, axis=0, return_inverse=True)
-    which = which.reshape(-1)
-    for i, pat in enumerate(pats):
-        if not pat.any():
-            continue
-        cs = np.flatnonzero(which == i)
-        m = np.flatnonzero(pat)
-        o = np.flatnonzero(~pat)
-        Amm = A[np.ix_(m, m)] + lam * np.eye(m.size)
-        rhs = -A[np.ix_(m, o)] @ y[np.ix_(o, cs)] + lam * anchor[np.ix_(m, cs)]
+    for cs, m, o in pats:
+        Am = A[where[m]]
+        Amm = Am[:, m]
+        Amm[np.diag_indices(m.size)] += lam
+        rhs = -Am[:, o] @ y[np.ix_(o, cs)] + lam * anchor[np.ix_(m, cs)]
         out[np.ix_(m, cs)] = np.linalg.solve(Amm, rhs)
     return out
