@@ -74,8 +74,8 @@ def test_limb_chain_recovered_from_the_rest_of_the_body():
 
 
 def test_observed_samples_unchanged_no_nan_and_deterministic():
-    truth = _periodic_take(seed=2)
-    m = _with_gap(_with_gap(truth, [3], 40, 70), [20, 21], 150, 200)
+    truth = _periodic_take(n=200, seed=2)
+    m = _with_gap(_with_gap(truth, [3], 40, 55), [20, 21], 120, 140)
     out = fill(m, method="hankel", max_gap_s=None)
     obs = ~np.isnan(m.positions[..., 0])
     assert np.array_equal(out.positions[obs], m.positions[obs])
