@@ -14,29 +14,33 @@ For each *window* (the frames of one or more gaps that lie close together, with 
 seconds of context on each side, at least the gaps' own length):
 
 1. **Joints.** The gapped joints and their nearest neighbours (mean distance over the frames where
-   both are seen), ``max_joints`` in all (more when the gaps alone exceed it), each seen in at
-   least ``min_observed_share`` of the window.
+   both are seen), ``max_joints`` in all (more when the gaps alone exceed it), each neighbour seen
+   in at least ``min_observed_share`` of the window.
 2. **Coordinates.** Body-centred (``frame="body"``: minus the per-frame mean of the joints seen in
    every frame of the window, as ``pca``), or the camera frame (``"world"``); each coordinate minus
-   its mean over its observed frames.
+   its mean, divided by its spread (at least ``noise_floor_m``) and weighted by
+   ``exp(-d**2 / (2 * weight_scale_m**2))`` of its joint's distance ``d`` to the gap (the gapped
+   joints 1; Gløersen & Federolf 2016's weights).
 3. **Embedding.** The block Hankel (trajectory) matrix ``X[k] = [y_k, y_{k+s}, ..., y_{k+(L-1)s}]``
    over ``window_s`` seconds, its lags strided by ``s`` so that at most ``max_lags`` frames are
    stacked (a 120 Hz take costs what a 30 Hz one does).
-4. **Imputation.** The missing entries start from linear interpolation in time; then, ``n_iter``
-   times at most, the rank-``r`` projection of ``X`` (its leading left singular vectors, kept
-   warm from one iteration to the next by one step of subspace iteration on ``X X^T``), averaged
-   back over the anti-diagonals to frames (each frame is the mean of every row-lag pair that holds
-   it), replaces the missing entries only; it stops when no missing entry moves by ``tol_m``. The
-   rank ``r`` is the number of singular values of the first completed ``X`` that keep ``energy`` of
-   its squared sum (at most ``max_rank``).
-5. **Edges.** The reconstruction of each gap is shifted, linearly in time, to meet the observed
-   samples at its two edge frames (the low-rank model's error there), as ``kalman`` and ``lds``
-   do, so a fill has no step at the gap's edges.
+4. **First estimate.** ``pca`` on the window with each gap's two edge frames hidden too, shifted
+   (faded linearly across the gap) to meet the observed samples at the edges, so the fill has no
+   step there; linear interpolation where ``pca`` cannot fill (``warm="linear"``: interpolation).
+5. **Completion.** Alternating minimisation of ``||(I - U U^T) X(y)||^2 + lam * L *
+   ||y_miss - y_first||^2`` over the rank-``r`` left basis ``U`` of the embedding (two warm-started
+   subspace-iteration steps per round) and the missing entries (for a fixed ``U`` a quadratic form
+   per coordinate: one linear solve per missing pattern), over-relaxed, at most ``n_iter`` rounds,
+   until no missing entry moves by ``tol``.
+6. **Setting.** ``(r, lam)`` over ``ranks`` x ``ridges``, or the first estimate alone, chosen per
+   window by *pseudo-gaps*: an observed stretch of each gapped joint beside its gap, of its length
+   (or 3/4 or 1/2 of it when that does not fit), hidden and completed with every setting; the
+   lowest squared error wins.
 
 Observed samples are never changed (the driver keeps them). A gap whose window has too few frames
 for the embedding, or whose joint cannot be modelled, stays unfilled (NaN), as in ``pca``.
-Deterministic (SVD, QR and products only) and bounded (at most ``n_iter`` iterations per window,
-each linear in the window's frames).
+Deterministic (eigh, QR and solves only) and bounded (at most ``n_iter`` rounds per setting and
+window).
 """
 
 from __future__ import annotations
@@ -59,7 +63,6 @@ _PCA = PCA()
 #: over-relaxation of the alternating steps (1 = plain alternation; larger converges faster on
 #: the long gaps, where each step moves the missing block little)
 _RELAX = 1.5
-_EXACT = False
 
 __all__ = ["Hankel", "embed", "diagonal_average", "windows"]
 
@@ -132,14 +135,22 @@ class Hankel(FillMethod):
         Seconds of context on each side of the gaps (at least the gap's own length is used).
     max_joints
         Joints modelled per window: the gapped ones and their nearest neighbours.
-    energy
-        Share of the squared singular values of the first completed matrix the rank keeps.
+    ranks
+        Candidate ranks of the embedding (capped by ``max_rank`` and the window's size).
     max_rank
         Upper bound on the rank.
+    weight_scale_m
+        ``sigma`` of the neighbours' distance weights, metres.
+    noise_floor_m
+        Floor of the spread each coordinate is divided by, metres.
     n_iter
-        Most imputation iterations per window.
-    tol_m
-        Stop when no missing entry moves by more than this (metres).
+        Most alternation rounds per completion.
+    tol
+        Stop when no missing entry moves by more than this (in the standardised coordinates).
+    ridges
+        Candidate pulls ``lam`` of the completion toward the first estimate.
+    warm
+        The first estimate: ``"pca"`` (edge-matched) or ``"linear"`` interpolation.
     frame
         ``"body"`` (minus the mean of the joints seen throughout the window) or ``"world"``.
     min_observed_share
@@ -162,14 +173,14 @@ class Hankel(FillMethod):
     weight_scale_m: float = 0.3
     noise_floor_m: float = 0.005
     n_iter: int = 60
-    tol_m: float = 1e-4
+    tol: float = 1e-4
     ridges: tuple[float, ...] = (0.001, 0.1)
     warm: Literal["pca", "linear"] = "pca"
     frame: Literal["body", "world"] = "body"
     min_observed_share: float = 0.5
 
     def validate(self) -> None:
-        for k in ("window_s", "context_s", "tol_m"):
+        for k in ("window_s", "context_s", "tol"):
             v = getattr(self, k)
             check_param("hankel", k, v, _is_num(v) and 0 < v <= 3600, "a float in (0, 3600]")
         check_param("hankel", "ridges", self.ridges,
@@ -300,7 +311,7 @@ class Hankel(FillMethod):
                 ) -> NDArray[np.float64]:
             if st is None:
                 return y0
-            return _complete(y0, m, lags, stride, st[0], self.n_iter, self.tol_m, st[1])
+            return _complete(y0, m, lags, stride, st[0], self.n_iter, self.tol, st[1])
 
         best: tuple[int, float] | None = settings[0]
         if len(settings) > 1:
@@ -340,11 +351,8 @@ def _complete(y0: NDArray[np.float64], miss: NDArray[np.bool_], lags: int, strid
         if step < tol:
             break
         x = embed(y, lags, stride)
-        if _EXACT:
-            U = _left_basis(x, rank)
-        else:
-            for _ in range(2):     # subspace iteration, warm-started from the last basis
-                U = np.linalg.qr(x @ (x.T @ U))[0]
+        for _ in range(2):     # subspace iteration, warm-started from the last basis
+            U = np.linalg.qr(x @ (x.T @ U))[0]
     return y
 
 
