@@ -17,8 +17,10 @@ correlation of expected and actual, mean bone error (mm) in the hidden frames ag
 the constraint stage aims at (:func:`skelfix.constrain.length_targets`, 0 inside it), and the
 velocity step at the span edges (mean over edges of the change of velocity across the edge, mm/s),
 output against the truth's. Then per span (the same spans with and without the constraint): the
-share of spans whose largest edge step exceeds the truth's, with and without the constraint, and
-what the constraint adds to a span's largest edge step (median, 95th percentile, largest; mm/s).
+share of spans whose largest edge step exceeds the truth's, with and without the constraint, what
+the constraint adds to a span's largest edge step (median, 95th percentile, largest; mm/s), and the
+share of spans whose constrained step exceeds both the truth's and the unconstrained fill's (the
+steps the constraint is to blame for), at all and by more than 100 mm/s, with the largest excess.
 """
 
 from __future__ import annotations
@@ -165,9 +167,14 @@ def main() -> None:
         add = s_on[ok] - s_off[ok]
         ids = np.array(on["span_id"])[ok]
         worst = np.argsort(-add)[:3]
+        # what the constraint itself is to blame for: a step above both the truth's and the
+        # unconstrained fill's (the fill's own steps are the fill's)
+        over = s_on[ok] - np.maximum(s_off[ok], tr[ok])
         print(f"{m:>4} spans={int(ok.sum())} above truth {np.mean(s_on[ok] > tr[ok]):.2f} / "
               f"{np.mean(s_off[ok] > tr[ok]):.2f}; added {np.median(add):.0f} "
-              f"{np.percentile(add, 95):.0f} {add.max():.0f}; largest at "
+              f"{np.percentile(add, 95):.0f} {add.max():.0f}; above truth and fill "
+              f"{np.mean(over > 0):.2f} (by > 100 mm/s {np.mean(over > 100):.2f}, largest "
+              f"{max(over.max(), 0):.0f}); largest added at "
               + ", ".join(f"{ids[i]} (+{add[i]:.0f})" for i in worst))
 
 

@@ -38,9 +38,11 @@ SQUAT = ("azure_kinect", "sevivi", "squatting.csv.gz")
 
 #: sha256 (first 16 hex digits) of the default ``skelfix repair`` of the squat take, made with the
 #: code before the issue-12 memory work (main at 46292af, issue 10's kept samples constrained and
-#: its expected error included) and unchanged by it (the same digests from the merged code)
-DIGESTS = {"r.json": "7c3bfe6e51c2e0c0", "r.csv": "d4ec743993d559a9", "r.bvh": "befb80de292cc372",
-           "rep.json": "28dd871932f02ee2"}
+#: its expected error included) and unchanged by it (the same digests from the merged code);
+#: regenerated for issue 10's chain solve of the constraint (branch chain), which changes the
+#: constrained values on purpose
+DIGESTS = {"r.json": "e98193d3daa90071", "r.csv": "489610b1c58ecfef", "r.bvh": "9056a6f95340be87",
+           "rep.json": "2957daebddfc0292"}
 
 
 def _norm(obj: object) -> object:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import convolve1d
 
 from ._errors import ParameterError, check_param
 from .motion import Motion, observed_mask
@@ -34,35 +35,11 @@ __all__ = ["bone_lengths", "constrain_array", "length_targets", "length_stats", 
 TARGETS: tuple[str, ...] = ("edges", "calibrated")
 
 _EPS = 1e-9
-#: averaged-projection steps for a joint pinned by several observed children
-_ITERATIONS = 30
 #: the length statistics of a bone come from at most this many stretches of this many frames
 _STAT_CHUNKS = 8
 _STAT_FRAMES = 1024
 #: half-width of the plausible length interval, in standard deviations of the target (~95 %)
 _BAND_SIGMAS = 2.0
-
-
-def _unit(v: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return v / n, n[..., 0]
-
-
-def _any_perpendicular(n: NDArray[np.float64]) -> NDArray[np.float64]:
-    ref = np.where(np.abs(n[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
-    v = np.cross(n, ref)
-    return _unit(v)[0]
-
-
-def _capped(x: NDArray[np.float64], y: NDArray[np.float64],
-            cap: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``y``, pulled back toward ``x`` so that it lies at most ``cap`` from it."""
-    d = y - x
-    dn = np.linalg.norm(d, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(dn > cap, cap / np.where(dn > 0, dn, 1.0), 1.0)
-    return x + d * scale[:, None]
 
 
 def _as_frames(lengths: NDArray[np.float64], n: int, nj: int) -> NDArray[np.float64]:
@@ -104,124 +81,315 @@ def project_bone_lengths(
     ndarray
         A new array; samples not ``movable`` are bit-identical.
     """
-    return _project(np.array(positions, dtype=np.float64, copy=True), movable, skeleton, lengths,
-                    tolerance)[0]
+    return _solve(np.array(positions, dtype=np.float64, copy=True), movable, skeleton, lengths,
+                  tolerance)[0]
 
 
-def _project(
+#: Gauss-Newton steps of the chain solve at most (a frame stops as soon as its lengths are met)
+_GN_STEPS = 30
+#: a bone counts as met when its length is this close to its interval (m)
+_MET = 1e-9
+#: relative compliance of each length constraint: keeps the normal equations regular where a
+#: limb is straight or its targets cannot all be met (the error is then shared in proportion to
+#: the bone lengths, and no fixed joint moves)
+_COMPLIANCE = 1e-9
+#: with a plausible interval (``tolerance``), a bone this close outside it (m) is left alone, and
+#: one further out is moved to this distance from it: below any tracker's jitter, and where a limb
+#: is nearly straight it saves a filled joint moving centimetres sideways for a fraction of a
+#: millimetre of length (a step at the span's edge)
+_SLACK = 0.75e-3
+#: a connected set of filled joints moves fully where it moves at most _LEVER_LO times as far as
+#: its bones are off, not at all beyond _LEVER_HI (moving along a bone changes its length one for
+#: one; a limb near straight between two observed joints turns millimetres into centimetres)
+_LEVER_LO = 2.0
+_LEVER_HI = 4.0
+#: standard deviation (frames) of the smoothing of the moves along each filled run
+_SMOOTH_FRAMES = 2
+
+
+def _edge_distance(fixed: NDArray[np.bool_], rows: NDArray[np.intp], j: int) -> NDArray[np.float64]:
+    """Frames from each of ``rows`` to the nearest frame where joint ``j`` is fixed (inf: none)."""
+    n = fixed.shape[0]
+    idx = np.arange(n)
+    prev = np.maximum.accumulate(np.where(fixed[:, j], idx, -n - 1))[rows]
+    nxt = np.minimum.accumulate(np.where(fixed[:, j], idx, 3 * n + 1)[::-1])[::-1][rows]
+    d = np.minimum(rows - prev, nxt - rows).astype(np.float64)
+    return np.where(d > n, np.inf, d)
+
+
+def _solve(
     out: NDArray[np.float64],
     movable: NDArray[np.bool_],
     skeleton: Skeleton,
     lengths: NDArray[np.float64],
     tolerance: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], int]:
-    """:func:`project_bone_lengths` in place on ``out``; also returns how many samples moved.
+    """The chain solve, in place on ``out``; also returns how many samples moved.
 
-    Each joint's samples are written once (root outward, from its parent's corrected position), so
-    the values replaced are the input's and the count is the one a comparison with a copy gives.
+    In every frame where a bone touching a movable sample lies outside its interval
+    (``lengths ± tolerance``), the movable samples connected to it (through bones between movable
+    samples) are moved together to the nearest point, weighted, where every bone touching them lies
+    inside its interval; the fixed samples around them stay where they are (both ends of a chain:
+    an elbow filled between an observed shoulder and wrist lands where the two spheres meet,
+    nearest to the fill; where they do not meet, on the straight limb between them). The weight of
+    a movable sample is ``1 / d**2``, ``d`` the frames to the nearest fixed sample of the same
+    joint, so a joint next to its observed frames hardly moves and the correction fades out at each
+    span's edges. Gauss-Newton on the constraints' normal equations, batched over the frames that
+    share one set of movable and fixed joints.
+
+    In time: the moves are smoothed along each joint's filled runs (a Gaussian of
+    :data:`_SMOOTH_FRAMES` frames, zero outside the runs) and the frames solved again from there,
+    so a correction that swings from one frame to the next (the nearest point of a circle far from
+    the fill) becomes a continuous one. A connected set whose move would be much longer than its
+    bones were off (:data:`_LEVER_LO`, :data:`_LEVER_HI`) keeps the fill instead (in proportion).
     """
     n, nj = out.shape[:2]
-    n_moved = 0
+    if n == 0 or nj == 0:
+        return out, 0
     lf = _as_frames(lengths, n, nj)
-    tol = None if tolerance is None else _as_frames(tolerance, n, nj)
-
-    def goal(r: NDArray[np.float64], rows_: NDArray[np.intp], k: int,
-             now: NDArray[np.float64]) -> NDArray[np.float64]:
-        if tol is None:
-            return r
-        w = tol[rows_, k]
-        return np.clip(now, r - w, r + w)
-    fixed = ~movable & np.isfinite(out[..., 0])
-    parents = skeleton.parents
-    # children pin in order of their typical length, longest first
-    if np.ndim(lengths) == 1:
-        typical = np.where(np.isfinite(lf[0]), lf[0], -np.inf) if n else np.full(nj, -np.inf)
-    else:
-        fin_l = np.isfinite(lf)
-        cnt_l = fin_l.sum(axis=0)
+    tol = None if tolerance is None else _as_frames(tolerance, n, nj) + _SLACK
+    movable = np.asarray(movable, dtype=bool)
+    moves = _solve_pass(out, movable, skeleton, lf, tol)
+    if not moves:
+        return out, 0
+    touched = np.zeros((n, nj), dtype=bool)
+    held = np.zeros((n, nj), dtype=bool)
+    delta: dict[int, NDArray[np.float64]] = {}
+    for fr, S, mv, gate in moves:
+        for i, j in enumerate(S):
+            col = delta.setdefault(int(j), np.zeros((n, 3)))
+            col[fr] = mv[:, i] * gate[:, i, None]
+            held[fr, j] = gate[:, i] < 1.0
+    kern = np.exp(-0.5 * (np.arange(-3 * _SMOOTH_FRAMES, 3 * _SMOOTH_FRAMES + 1)
+                          / _SMOOTH_FRAMES) ** 2)
+    kern /= kern.sum()
+    for j, col in delta.items():
+        # normalised over the joint's filled samples: observed frames do not pull the moves to 0
+        # (the weights already fade them out at the edges where the lengths allow it)
+        mj = (movable[:, j] & np.isfinite(out[:, j, 0])).astype(np.float64)
+        den = convolve1d(mj, kern, mode="constant")
         with np.errstate(invalid="ignore", divide="ignore"):
-            typical = np.where(cnt_l > 0, np.where(fin_l, lf, 0.0).sum(axis=0) / cnt_l, -np.inf)
-    for j in skeleton.order:
-        p = parents[j]
-        if p < 0 or not np.isfinite(typical[j]):
-            continue
-        rows = np.flatnonzero(movable[:, j] & np.isfinite(out[:, j, 0]) & np.isfinite(out[:, p, 0])
-                              & np.isfinite(lf[:, j]))
+            sm = np.where(den[:, None] > 0,
+                          convolve1d(col * mj[:, None], kern, axis=0, mode="constant")
+                          / den[:, None], 0.0)
+        rows = np.flatnonzero(movable[:, j] & (np.abs(sm) > 0).any(axis=1)
+                              & np.isfinite(out[:, j, 0]))
+        out[rows, j] += sm[rows]
+        touched[rows, j] = True
+    del delta
+    # solved again from the smoothed moves; a set that kept the fill stays as it is
+    for fr, S, mv, gate in _solve_pass(out, movable & ~held, skeleton, lf, tol):
+        out[fr[:, None], S[None, :]] += mv * gate[..., None]
+        touched[fr[:, None], S[None, :]] |= (mv * gate[..., None] != 0).any(axis=2)
+    return out, int(touched.sum())
+
+
+def _solve_pass(
+    out: NDArray[np.float64],
+    movable: NDArray[np.bool_],
+    skeleton: Skeleton,
+    lf: NDArray[np.float64],
+    tol: NDArray[np.float64] | None,
+) -> list[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]]:
+    """One pass of the chain solve (see :func:`_solve`): the moves, ``out`` unchanged.
+
+    In every frame where a bone touching a movable sample lies outside its interval
+    (``lengths ± tolerance``), the movable samples connected to it (through bones between movable
+    samples) are moved together to the nearest point, weighted, where every bone touching them lies
+    inside its interval; the fixed samples around them stay where they are. The weight of a movable
+    sample is ``1 / d**2``, ``d`` the frames to the nearest fixed sample of the same joint, so a
+    joint next to its observed frames hardly moves and the correction fades out at each span's
+    edges. Gauss-Newton on the constraints' normal equations, batched over the frames that share
+    one set of movable and fixed joints.
+    """
+    n, nj = out.shape[:2]
+    parents = np.asarray(skeleton.parents)
+    fin: NDArray[np.bool_] = np.isfinite(out[..., 0])
+    mov: NDArray[np.bool_] = np.asarray(movable, dtype=bool) & fin
+    fixed: NDArray[np.bool_] = ~np.asarray(movable, dtype=bool) & fin
+    bones = np.array([c for c in range(nj) if parents[c] >= 0], dtype=np.intp)
+    # frames where some bone touching a movable sample is outside its interval
+    bad = np.zeros(n, dtype=bool)
+    for c in bones:
+        p = parents[c]
+        rows = np.flatnonzero((mov[:, c] | mov[:, p]) & fin[:, c] & fin[:, p] & np.isfinite(lf[:, c]))
         if rows.size == 0:
             continue
-        A = out[rows, p]
-        x = out[rows, j]
-        u, d = _unit(x - A)
-        r1 = goal(lf[rows, j], rows, j, d)
-        deg = d < _EPS
+        ln = _lengths_at(out, rows, c, p)
+        w = 0.0 if tol is None else tol[rows, c]
+        off = np.abs(ln - lf[rows, c]) - w > _MET
+        bad[rows[off]] = True
+    frames = np.flatnonzero(bad)
+    if frames.size == 0:
+        return []
+    m_ = mov[frames]
+    f_ = fin[frames]
+    l_ok = np.isfinite(lf[frames])
+    # a bone is a constraint in a frame where both ends are known, its length too, and one end moves
+    bone_on = np.zeros((frames.size, nj), dtype=bool)
+    bone_on[:, bones] = (f_[:, bones] & f_[:, parents[bones]] & l_ok[:, bones]
+                         & (m_[:, bones] | m_[:, parents[bones]]))
+    # inverse weight of each movable sample: d**2 frames to the joint's nearest fixed sample
+    inv = np.zeros((frames.size, nj))
+    for j in range(nj):
+        sel = np.flatnonzero(m_[:, j])
+        if sel.size:
+            d = _edge_distance(fixed, frames[sel], j)
+            inv[sel, j] = np.minimum(d, 1e4) ** 2
+    # frames that share the movable joints and the bones that bind them are solved together
+    sig = np.concatenate([m_, bone_on], axis=1)
+    keys, inverse = np.unique(np.packbits(sig, axis=1), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.flatnonzero(np.diff(inverse[order])) + 1
+    moves = []
+    for grp in np.split(order, bounds):
+        row0 = grp[0]
+        S = np.flatnonzero(m_[row0])
+        B = np.flatnonzero(bone_on[row0])
+        if S.size == 0 or B.size == 0:
+            continue
+        fr = frames[grp]
+        moves.append(_solve_group(out, fr, S, B, parents, lf, tol, inv[grp][:, S]))
+    return moves
+
+
+def _solve_group(
+    out: NDArray[np.float64],
+    fr: NDArray[np.intp],
+    S: NDArray[np.intp],
+    B: NDArray[np.intp],
+    parents: NDArray[np.intp],
+    lf: NDArray[np.float64],
+    tol: NDArray[np.float64] | None,
+    inv: NDArray[np.float64],
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_solve_pass` for frames ``fr`` that share movable joints ``S`` and constraint bones
+    ``B`` (each bone named by its child joint); ``inv`` ``(len(fr), len(S))`` inverse weights.
+    Returns ``fr``, ``S``, the move of each sample ``(len(fr), len(S), 3)`` and its gate (1: the
+    move keeps; 0: the fill keeps)."""
+    bc, bp = B, parents[B]
+    pos_in_s = {int(j): i for i, j in enumerate(S)}
+    # incidence: d length_k / d x_j = G[k, j] * u_k
+    G = np.zeros((B.size, S.size))
+    for k, (c, p) in enumerate(zip(bc, bp, strict=True)):
+        if int(c) in pos_in_s:
+            G[k, pos_in_s[int(c)]] = 1.0
+        if int(p) in pos_in_s:
+            G[k, pos_in_s[int(p)]] = -1.0
+    Y = out[fr]                       # (g, nj, 3): the frames, fixed samples included
+    f0 = Y[:, S].copy()               # the fill
+    goal0 = lf[fr][:, B]
+    width = np.zeros_like(goal0) if tol is None else tol[fr][:, B]
+    lo, hi = goal0 - width, goal0 + width
+    scale = float(np.nanmean(goal0)) if np.isfinite(goal0).any() else 1.0
+    scale = scale if scale > 0 else 1.0
+    active = np.zeros(goal0.shape, dtype=bool)
+    todo = np.arange(fr.size)
+    eye = np.eye(B.size)
+    wk = 1.0 / np.where(goal0 > 0, goal0, scale)    # violations weigh per metre of bone
+
+    def lengths_of(Yt: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        D = Yt[:, bc] - Yt[:, bp]
+        return D, np.sqrt(np.einsum("gkd,gkd->gk", D, D))
+
+    def merit(L: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.float64]:
+        v = np.maximum(np.maximum(lo[rows] - L, L - hi[rows]), 0.0)
+        return (v * v * wk[rows]).sum(axis=1)
+
+    Yt = Y[todo]
+    D, L = lengths_of(Yt)
+    for _ in range(_GN_STEPS):
+        lo_t, hi_t = lo[todo], hi[todo]
+        outside = (L < lo_t - _MET) | (L > hi_t + _MET)
+        keep = outside.any(axis=1)
+        if not keep.any():
+            break
+        todo, Yt, D, L = todo[keep], Yt[keep], D[keep], L[keep]
+        lo_t, hi_t = lo_t[keep], hi_t[keep]
+        act = active[todo] | outside[keep]
+        active[todo] = act
+        goal = np.clip(L, lo_t, hi_t)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            U = D / L[..., None]
+        deg = ~(L > _EPS)
         if deg.any():
-            u[deg] = _any_perpendicular(np.ones((int(deg.sum()), 3)) / np.sqrt(3))
-        new = A + r1[:, None] * u
-        # observed children pin the joint from the other side as well: with one, the nearest point
-        # of the circle where the two spheres meet; with several, that point refined by averaged
-        # projections onto every sphere (a least-squares compromise of all the lengths)
-        kids = [c for c in skeleton.children[j] if np.isfinite(typical[c])]
-        kids.sort(key=lambda c: -typical[c])
-        pins = {c: fixed[rows, c] & np.isfinite(lf[rows, c]) for c in kids}
-        pinned = np.zeros(rows.size, dtype=bool)
-        n_pins = np.zeros(rows.size, dtype=int)
-        for c in kids:
-            n_pins += pins[c]
-        for c in kids:
-            sel = pins[c] & ~pinned
-            if not sel.any():
-                continue
-            Aa, Bb, xx = A[sel], out[rows[sel], c], x[sel]
-            r1s = r1[sel]
-            r2 = goal(lf[rows[sel], c], rows[sel], c, np.linalg.norm(Bb - xx, axis=1))
-            nn, dd = _unit(Bb - Aa)
-            ok = dd > _EPS
-            a = np.where(ok, (dd**2 + r1s**2 - r2**2) / np.where(ok, 2 * dd, 1.0), 0.0)
-            h2 = r1s**2 - a**2
-            C = Aa + a[:, None] * nn
-            v = xx - C
-            v = v - (v * nn).sum(axis=1, keepdims=True) * nn
-            vu, vn = _unit(v)
-            small = vn < _EPS
-            if small.any():
-                vu[small] = _any_perpendicular(nn[small])
-            circ = C + np.sqrt(np.clip(h2, 0.0, None))[:, None] * vu
-            # spheres do not meet: the point on the line that shares the error between both bones
-            with np.errstate(invalid="ignore", divide="ignore"):
-                line = Aa + nn * (dd * r1s / (r1s + r2))[:, None]
-            res = np.where((h2 > 0)[:, None], circ, line)
-            res = np.where(ok[:, None], res, new[sel])
-            # near a straight limb the circle is ill-conditioned (millimetres of length move the
-            # joint by centimetres): move at most as far as the two lengths are off
-            new[sel] = _capped(xx, res, np.abs(r1s - np.linalg.norm(xx - Aa, axis=1))
-                               + np.abs(r2 - np.linalg.norm(Bb - xx, axis=1)))
-            pinned |= sel
-        multi = np.flatnonzero(n_pins > 1)
-        if multi.size:
-            anchors = [(A[multi], np.full(multi.size, True), r1[multi])]
-            for c in kids:
-                Pc = out[rows[multi], c]
-                anchors.append((Pc, pins[c][multi],
-                                goal(lf[rows[multi], c], rows[multi], c,
-                                     np.linalg.norm(Pc - x[multi], axis=1))))
-            y = new[multi]
-            x0 = x[multi]
-            cap = np.zeros(multi.size)
-            for P, use, r in anchors:
-                cap += np.where(use, np.abs(r - np.linalg.norm(x0 - P, axis=1)), 0.0)
-            for _ in range(_ITERATIONS):
-                acc = np.zeros_like(y)
-                cnt = np.zeros(multi.size)
-                for P, use, r in anchors:
-                    u_, d_ = _unit(y - P)
-                    u_ = np.where((d_ > _EPS)[:, None], u_, 0.0)
-                    acc += np.where(use[:, None], P + np.where(use, r, 0.0)[:, None] * u_, 0.0)
-                    cnt += use
-                y = acc / cnt[:, None]
-            new[multi] = _capped(x0, y, cap)
-        n_moved += int(((new != x) & ~(np.isnan(new) & np.isnan(x))).any(axis=1).sum())
-        out[rows, j] = new
-    return out, n_moved
+            U[deg] = 1.0 / np.sqrt(3.0)
+        im = inv[todo]
+        X = Yt[:, S]
+        # normal equations of the weighted nearest point under the linearised lengths
+        A = np.einsum("ks,gs,ls->gkl", G, im, G) * np.einsum("gkd,gld->gkl", U, U)
+        diag = np.einsum("gkk->gk", A)
+        A += (_COMPLIANCE * diag * (goal / scale))[..., None] * eye
+        rhs = (L - goal) + np.einsum("gkd,gkd->gk", U, np.einsum("ks,gsd->gkd", G, f0[todo] - X))
+        # bones inside their interval do not bind: their multiplier is 0
+        off = ~act
+        A = np.where(off[:, :, None] | off[:, None, :], 0.0, A)
+        A[:, np.arange(B.size), np.arange(B.size)] += off
+        rhs = np.where(act, rhs, 0.0)
+        lam = np.linalg.solve(A, rhs[..., None])[..., 0]
+        full = f0[todo] - im[..., None] * np.einsum("ks,gk,gkd->gsd", G, lam, U) - X
+        # a step that does not reduce the violation is halved (targets that cannot all be met,
+        # where the linearisation overshoots); a frame whose step cannot be improved stops
+        m0 = merit(L, todo)
+        t = np.ones(todo.size)
+        done = np.zeros(todo.size, dtype=bool)
+        newY, newD, newL = Yt.copy(), D.copy(), L.copy()
+        for _h in range(8):
+            rows = np.flatnonzero(~done)
+            cand = Yt[rows].copy()
+            cand[:, S] = X[rows] + t[rows, None, None] * full[rows]
+            cD, cL = lengths_of(cand)
+            better = merit(cL, todo[rows]) < m0[rows]
+            ok = rows[better]
+            newY[ok], newD[ok], newL[ok] = cand[better], cD[better], cL[better]
+            done[ok] = True
+            if done.all():
+                break
+            t[~done] *= 0.5
+        Y[todo] = newY
+        # frames that could not improve stop where they are
+        moving = done
+        todo, Yt, D, L = todo[moving], newY[moving], newD[moving], newL[moving]
+        if todo.size == 0:
+            break
+    after = Y[:, S]
+    # the lever of the move: how far a joint of each connected set went against how far its bones
+    # were off in the fill; a set that would move much further than that (a nearly straight limb
+    # between observed joints whose lengths drift) keeps the fill, in proportion beyond _LEVER_LO
+    comp = _components(S, bc, bp)
+    disp = np.linalg.norm(after - f0, axis=2)                        # (g, s)
+    D0 = out[fr][:, bc] - out[fr][:, bp]
+    L0 = np.sqrt(np.einsum("gkd,gkd->gk", D0, D0))
+    viol = np.maximum(np.maximum(lo - L0, L0 - hi), 0.0)              # (g, b)
+    gate = np.ones_like(disp)
+    bone_comp = np.array([comp[pos_in_s[int(c)]] if int(c) in pos_in_s else comp[pos_in_s[int(p)]]
+                          for c, p in zip(bc, bp, strict=True)])
+    for k in np.unique(comp):
+        js = comp == k
+        v = viol[:, bone_comp == k].sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lever = disp[:, js].max(axis=1) / v
+        g_k = np.clip((_LEVER_HI - lever) / (_LEVER_HI - _LEVER_LO), 0.0, 1.0)
+        g_k = np.where(disp[:, js].max(axis=1) > 0, np.where(np.isfinite(g_k), g_k, 0.0), 1.0)
+        gate[:, js] = g_k[:, None]
+    return fr, S, after - f0, gate
+
+
+def _components(S: NDArray[np.intp], bc: NDArray[np.intp], bp: NDArray[np.intp]) -> NDArray[np.intp]:
+    """Label of the connected set (through bones between two of them) of each joint of ``S``."""
+    lab = {int(j): int(j) for j in S}
+
+    def find(j: int) -> int:
+        while lab[j] != j:
+            j = lab[j]
+        return j
+    for c, p in zip(bc, bp, strict=True):
+        if int(c) in lab and int(p) in lab:
+            a, b = find(int(c)), find(int(p))
+            if a != b:
+                lab[max(a, b)] = min(a, b)
+    return np.array([find(int(j)) for j in S], dtype=np.intp)
 
 
 def _stat_rows(n: int) -> NDArray[np.intp]:
@@ -580,10 +748,10 @@ def bone_lengths(
     if targets == "edges":
         goal, band = length_targets(pos, movable, motion.skeleton, lengths, motion.time,
                                     stats=stats)
-        out, moved = _project(pos, movable, motion.skeleton, goal, band)
+        out, moved = _solve(pos, movable, motion.skeleton, goal, band)
         del goal, band
     else:
-        out, moved = _project(pos, movable, motion.skeleton, lengths)
+        out, moved = _solve(pos, movable, motion.skeleton, lengths)
     out.setflags(write=False)  # ours alone: the new Motion shares it instead of copying
     return motion.replace(positions=out, op="constrain",
                           params={"constraint": "bone_lengths", "only_filled": only_filled,
