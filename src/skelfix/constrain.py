@@ -6,14 +6,15 @@ span's edges, interpolated, relaxing toward the subject's calibrated length only
 against the time over which that bone's observed length stays correlated, so that a filled joint
 meets its observed neighbours without a step (a tracker's bone lengths drift with the pose; putting
 a filled joint at the calibrated length while the observed frames beside it keep the drifted one
-puts a jump into the motion at both edges). Each filled joint is then moved, root outward, to the
-nearest point that has the target length to its parent
-(which is observed or already corrected) and, when one of its children is an observed sample in
-that frame, the calibrated length to that child too (the nearest point on the circle where the two
-spheres meet; with several observed children, a least-squares compromise of all those lengths,
-found by averaged projections onto the spheres). ``targets="calibrated"`` projects onto the
-calibrated lengths instead (the stage as it was). Observed samples, and samples that are not marked
-``filled``, are never changed.
+puts a jump into the motion at both edges). Then, in each frame where a bone touching a filled joint
+lies outside its plausible interval, the filled joints connected to it are solved for together
+(:func:`_solve`, the chain solve): the nearest pose to the fill, weighted so that a joint close to
+its own observed frames hardly moves, in which every bone touching a filled joint has its length,
+with every observed joint fixed (an elbow filled between an observed shoulder and an observed wrist
+lands where the two spheres meet, nearest to the fill; where they do not meet, on the straight limb
+between them). ``targets="calibrated"`` solves for the calibrated lengths
+instead (no interval). Observed samples, and samples that are not marked ``filled``, are never
+changed.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import convolve1d
 
 from ._errors import ParameterError, check_param
 from .motion import Motion, observed_mask
@@ -98,13 +98,11 @@ _COMPLIANCE = 1e-9
 #: is nearly straight it saves a filled joint moving centimetres sideways for a fraction of a
 #: millimetre of length (a step at the span's edge)
 _SLACK = 0.75e-3
-#: a connected set of filled joints moves fully where it moves at most _LEVER_LO times as far as
-#: its bones are off, not at all beyond _LEVER_HI (moving along a bone changes its length one for
-#: one; a limb near straight between two observed joints turns millimetres into centimetres)
-_LEVER_LO = 2.0
-_LEVER_HI = 4.0
-#: standard deviation (frames) of the smoothing of the moves along each filled run
-_SMOOTH_FRAMES = 2
+#: a connected set of filled joints moves where it moves at most _LEVER times as far as its
+#: bones are off, and keeps the fill where it would move further (moving along a bone changes its
+#: length one for one; a limb near straight between two observed joints turns millimetres of
+#: length into centimetres of position)
+_LEVER = 3.0
 
 
 def _edge_distance(fixed: NDArray[np.bool_], rows: NDArray[np.intp], j: int) -> NDArray[np.float64]:
@@ -133,15 +131,14 @@ def _solve(
     an elbow filled between an observed shoulder and wrist lands where the two spheres meet,
     nearest to the fill; where they do not meet, on the straight limb between them). The weight of
     a movable sample is ``1 / d**2``, ``d`` the frames to the nearest fixed sample of the same
-    joint, so a joint next to its observed frames hardly moves and the correction fades out at each
-    span's edges. Gauss-Newton on the constraints' normal equations, batched over the frames that
-    share one set of movable and fixed joints.
+    joint, so of a set, the joint nearest its own observed frames moves least (a wrist whose span
+    starts inside its elbow's keeps its edge, and the elbow, mid-span, takes the correction: no
+    step where the wrist's span meets its observed frames). Gauss-Newton on the constraints'
+    normal equations, batched over the frames that share one set of movable and fixed joints.
 
-    In time: the moves are smoothed along each joint's filled runs (a Gaussian of
-    :data:`_SMOOTH_FRAMES` frames, zero outside the runs) and the frames solved again from there,
-    so a correction that swings from one frame to the next (the nearest point of a circle far from
-    the fill) becomes a continuous one. A connected set whose move would be much longer than its
-    bones were off (:data:`_LEVER_LO`, :data:`_LEVER_HI`) keeps the fill instead (in proportion).
+    A connected set whose move would be much longer than its bones were off (:data:`_LEVER`: a
+    nearly straight limb between observed joints, where the lengths cannot be met without moving
+    the joint centimetres sideways) keeps the fill in that frame instead.
     """
     n, nj = out.shape[:2]
     if n == 0 or nj == 0:
@@ -152,36 +149,12 @@ def _solve(
     moves = _solve_pass(out, movable, skeleton, lf, tol)
     if not moves:
         return out, 0
-    touched = np.zeros((n, nj), dtype=bool)
-    held = np.zeros((n, nj), dtype=bool)
-    delta: dict[int, NDArray[np.float64]] = {}
-    for fr, S, mv, gate in moves:
-        for i, j in enumerate(S):
-            col = delta.setdefault(int(j), np.zeros((n, 3)))
-            col[fr] = mv[:, i] * gate[:, i, None]
-            held[fr, j] = gate[:, i] < 1.0
-    kern = np.exp(-0.5 * (np.arange(-3 * _SMOOTH_FRAMES, 3 * _SMOOTH_FRAMES + 1)
-                          / _SMOOTH_FRAMES) ** 2)
-    kern /= kern.sum()
-    for j, col in delta.items():
-        # normalised over the joint's filled samples: observed frames do not pull the moves to 0
-        # (the weights already fade them out at the edges where the lengths allow it)
-        mj = (movable[:, j] & np.isfinite(out[:, j, 0])).astype(np.float64)
-        den = convolve1d(mj, kern, mode="constant")
-        with np.errstate(invalid="ignore", divide="ignore"):
-            sm = np.where(den[:, None] > 0,
-                          convolve1d(col * mj[:, None], kern, axis=0, mode="constant")
-                          / den[:, None], 0.0)
-        rows = np.flatnonzero(movable[:, j] & (np.abs(sm) > 0).any(axis=1)
-                              & np.isfinite(out[:, j, 0]))
-        out[rows, j] += sm[rows]
-        touched[rows, j] = True
-    del delta
-    # solved again from the smoothed moves; a set that kept the fill stays as it is
-    for fr, S, mv, gate in _solve_pass(out, movable & ~held, skeleton, lf, tol):
-        out[fr[:, None], S[None, :]] += mv * gate[..., None]
-        touched[fr[:, None], S[None, :]] |= (mv * gate[..., None] != 0).any(axis=2)
-    return out, int(touched.sum())
+    n_moved = 0
+    for fr, S, mv, gate in moves:   # (each frame is in one group: every sample is moved once)
+        step = mv * gate[..., None]
+        out[fr[:, None], S[None, :]] += step
+        n_moved += int((step != 0).any(axis=2).sum())
+    return out, n_moved
 
 
 def _solve_pass(
@@ -196,11 +169,7 @@ def _solve_pass(
     In every frame where a bone touching a movable sample lies outside its interval
     (``lengths ± tolerance``), the movable samples connected to it (through bones between movable
     samples) are moved together to the nearest point, weighted, where every bone touching them lies
-    inside its interval; the fixed samples around them stay where they are. The weight of a movable
-    sample is ``1 / d**2``, ``d`` the frames to the nearest fixed sample of the same joint, so a
-    joint next to its observed frames hardly moves and the correction fades out at each span's
-    edges. Gauss-Newton on the constraints' normal equations, batched over the frames that share
-    one set of movable and fixed joints.
+    inside its interval; the fixed samples around them stay where they are.
     """
     n, nj = out.shape[:2]
     parents = np.asarray(skeleton.parents)
@@ -356,7 +325,7 @@ def _solve_group(
     after = Y[:, S]
     # the lever of the move: how far a joint of each connected set went against how far its bones
     # were off in the fill; a set that would move much further than that (a nearly straight limb
-    # between observed joints whose lengths drift) keeps the fill, in proportion beyond _LEVER_LO
+    # between observed joints whose lengths drift) keeps the fill
     comp = _components(S, bc, bp)
     disp = np.linalg.norm(after - f0, axis=2)                        # (g, s)
     D0 = out[fr][:, bc] - out[fr][:, bp]
@@ -370,8 +339,8 @@ def _solve_group(
         v = viol[:, bone_comp == k].sum(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
             lever = disp[:, js].max(axis=1) / v
-        g_k = np.clip((_LEVER_HI - lever) / (_LEVER_HI - _LEVER_LO), 0.0, 1.0)
-        g_k = np.where(disp[:, js].max(axis=1) > 0, np.where(np.isfinite(g_k), g_k, 0.0), 1.0)
+        # (all or nothing: half a move toward such a pose meets no length either)
+        g_k = np.where(disp[:, js].max(axis=1) > 0, (lever <= _LEVER).astype(np.float64), 1.0)
         gate[:, js] = g_k[:, None]
     return fr, S, after - f0, gate
 
@@ -717,8 +686,8 @@ def bone_lengths(
 
     Notes
     -----
-    Joints are corrected root outward, so a child is placed from its parent's corrected position.
-    A filled root has no parent and stays where it is. NaN samples stay NaN.
+    The filled joints of each connected set are solved for together (a filled parent is not
+    trusted over an observed child; see the module's description). NaN samples stay NaN.
 
     Examples
     --------
