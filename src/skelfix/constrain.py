@@ -246,10 +246,16 @@ def _solve_group(
             G[k, pos_in_s[int(c)]] = 1.0
         if int(p) in pos_in_s:
             G[k, pos_in_s[int(p)]] = -1.0
-    Y = out[fr]                       # (g, nj, 3): the frames, fixed samples included
-    f0 = Y[:, S].copy()               # the fill
-    goal0 = lf[fr][:, B]
-    width = np.zeros_like(goal0) if tol is None else tol[fr][:, B]
+    # the joints the group's bones touch, fixed ones included, in a local numbering
+    J = np.unique(np.concatenate([S, bc, bp]))
+    S_l, bc_l, bp_l = np.searchsorted(J, S), np.searchsorted(J, bc), np.searchsorted(J, bp)
+    Y = out[fr[:, None], J[None, :]]  # (g, len(J), 3)
+    f0 = Y[:, S_l].copy()             # the fill
+    D0 = Y[:, bc_l] - Y[:, bp_l]
+    L0 = np.sqrt(np.einsum("gkd,gkd->gk", D0, D0))
+    del D0
+    goal0 = lf[fr[:, None], B[None, :]]
+    width = np.zeros_like(goal0) if tol is None else tol[fr[:, None], B[None, :]]
     lo, hi = goal0 - width, goal0 + width
     scale = float(np.nanmean(goal0)) if np.isfinite(goal0).any() else 1.0
     scale = scale if scale > 0 else 1.0
@@ -259,7 +265,7 @@ def _solve_group(
     wk = 1.0 / np.where(goal0 > 0, goal0, scale)    # violations weigh per metre of bone
 
     def lengths_of(Yt: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        D = Yt[:, bc] - Yt[:, bp]
+        D = Yt[:, bc_l] - Yt[:, bp_l]
         return D, np.sqrt(np.einsum("gkd,gkd->gk", D, D))
 
     def merit(L: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.float64]:
@@ -285,7 +291,7 @@ def _solve_group(
         if deg.any():
             U[deg] = 1.0 / np.sqrt(3.0)
         im = inv[todo]
-        X = Yt[:, S]
+        X = Yt[:, S_l]
         # normal equations of the weighted nearest point under the linearised lengths
         A = np.einsum("ks,gs,ls->gkl", G, im, G) * np.einsum("gkd,gld->gkl", U, U)
         diag = np.einsum("gkk->gk", A)
@@ -307,7 +313,7 @@ def _solve_group(
         for _h in range(8):
             rows = np.flatnonzero(~done)
             cand = Yt[rows].copy()
-            cand[:, S] = X[rows] + t[rows, None, None] * full[rows]
+            cand[:, S_l] = X[rows] + t[rows, None, None] * full[rows]
             cD, cL = lengths_of(cand)
             better = merit(cL, todo[rows]) < m0[rows]
             ok = rows[better]
@@ -322,14 +328,12 @@ def _solve_group(
         todo, Yt, D, L = todo[moving], newY[moving], newD[moving], newL[moving]
         if todo.size == 0:
             break
-    after = Y[:, S]
+    after = Y[:, S_l]
     # the lever of the move: how far a joint of each connected set went against how far its bones
     # were off in the fill; a set that would move much further than that (a nearly straight limb
     # between observed joints whose lengths drift) keeps the fill
     comp = _components(S, bc, bp)
     disp = np.linalg.norm(after - f0, axis=2)                        # (g, s)
-    D0 = out[fr][:, bc] - out[fr][:, bp]
-    L0 = np.sqrt(np.einsum("gkd,gkd->gk", D0, D0))
     viol = np.maximum(np.maximum(lo - L0, L0 - hi), 0.0)              # (g, b)
     gate = np.ones_like(disp)
     bone_comp = np.array([comp[pos_in_s[int(c)]] if int(c) in pos_in_s else comp[pos_in_s[int(p)]]
