@@ -41,8 +41,8 @@ SQUAT = ("azure_kinect", "sevivi", "squatting.csv.gz")
 #: its expected error included) and unchanged by it (the same digests from the merged code);
 #: regenerated for issue 10's chain solve of the constraint (branch chain), which changes the
 #: constrained values on purpose
-DIGESTS = {"r.json": "e98193d3daa90071", "r.csv": "489610b1c58ecfef", "r.bvh": "9056a6f95340be87",
-           "rep.json": "2957daebddfc0292"}
+DIGESTS = {"r.json": "05b0d7af2d4c476c", "r.csv": "23022f4bc8a9df0d", "r.bvh": "deca3fd4ac9ec576",
+           "rep.json": "ca1a6e8bdf9d77d1"}
 
 
 def _norm(obj: object) -> object:
