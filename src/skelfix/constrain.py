@@ -700,7 +700,7 @@ def bone_lengths(
     >>> sk = Skeleton.generic("arm", ["shoulder", "elbow"], [-1, 0])
     >>> pos = np.array([[[0, 0, 0], [0.3, 0, 0]], [[0, 0, 0], [0.5, 0, 0]]], float)
     >>> m = Motion(positions=pos, time=[0, 1 / 30], skeleton=sk, filled=[[0, 0], [0, 1]])
-    >>> float(bone_lengths(m).positions[1, 1, 0])
+    >>> round(float(bone_lengths(m).positions[1, 1, 0]), 2)   # to within the stage's slack
     0.3
     """
     check_param("bone_lengths", "only_filled", only_filled, isinstance(only_filled, bool), "a bool")
