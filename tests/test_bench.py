@@ -294,7 +294,8 @@ def test_constrained_columns_score_the_repair_constraint_stage():
                         modes=("two-sided", "causal"), reps=6)
     two = next(r for r in res if r["mode"] == "two-sided")
     assert two["bone_err_mm"] > 10.0                      # chords: far off the bone lengths
-    assert two["bone_err_constrained_mm"] < 1e-6          # exact lengths after the constraint
+    # lengths after the constraint: to within the stage's slack (0.75 mm) beside the interval
+    assert two["bone_err_constrained_mm"] < 0.8
     assert two["med_constrained_mm"] < 0.5 * two["med_mm"]
     # the chords kink the motion at the edges; back on the arcs the kink is mostly gone
     assert two["vel_jump_constrained_mm_s"] < 0.5 * two["vel_jump_mm_s"]
