@@ -38,9 +38,11 @@ SQUAT = ("azure_kinect", "sevivi", "squatting.csv.gz")
 
 #: sha256 (first 16 hex digits) of the default ``skelfix repair`` of the squat take, made with the
 #: code before the issue-12 memory work (main at 46292af, issue 10's kept samples constrained and
-#: its expected error included) and unchanged by it (the same digests from the merged code)
-DIGESTS = {"r.json": "7c3bfe6e51c2e0c0", "r.csv": "d4ec743993d559a9", "r.bvh": "befb80de292cc372",
-           "rep.json": "28dd871932f02ee2"}
+#: its expected error included) and unchanged by it (the same digests from the merged code);
+#: regenerated for issue 10's chain solve of the constraint (branch chain), which changes the
+#: constrained values on purpose
+DIGESTS = {"r.json": "05b0d7af2d4c476c", "r.csv": "23022f4bc8a9df0d", "r.bvh": "deca3fd4ac9ec576",
+           "rep.json": "ca1a6e8bdf9d77d1"}
 
 
 def _norm(obj: object) -> object:
