@@ -130,10 +130,20 @@ def bone_lengths(motion: Motion, /, *, observed_only: bool = True) -> NDArray[np
 
     Returns ``(n_joints,)``; NaN for roots and for bones never observed.
     """
-    pos = np.array(motion.positions, copy=True)
-    if observed_only:
-        pos[~observed_mask(motion)] = np.nan
-    return median_bone_lengths(pos, motion.skeleton.parents)
+    pos = motion.positions
+    use = observed_mask(motion) if observed_only else None
+    out = np.full(motion.n_joints, np.nan)
+    # one bone at a time, no copy of the positions (the BVH writer calls this on hour-long takes):
+    # the values of median_bone_lengths on a copy with the unobserved samples set to NaN
+    for c, p in enumerate(motion.skeleton.parents):
+        if p < 0:
+            continue
+        col = np.linalg.norm(pos[:, c] - pos[:, p], axis=1)
+        if use is not None:
+            col[~(use[:, c] & use[:, p])] = np.nan
+        if np.isfinite(col).any():
+            out[c] = np.nanmedian(col[:, None], axis=0)[0]
+    return out
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,7 @@ Conventions (documented for users in ``docs/visualisation.md``):
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Literal
 
@@ -37,7 +38,7 @@ from .axes import Axes, export_axes
 from .calibrate import bone_lengths
 from .motion import Motion, observed_mask
 
-__all__ = ["Kinematics", "Rest", "solve", "swing"]
+__all__ = ["Kinematics", "Rest", "Unwrap", "solve", "solve_blocks", "swing"]
 
 Rest = Literal["tpose", "first"]
 
@@ -135,16 +136,85 @@ def swing(a: NDArray[np.float64], b: NDArray[np.float64]) -> Rotation:
     return Rotation.from_rotvec(axis * ang[:, None])
 
 
-def _hold(values: NDArray[np.float64], ok: NDArray[np.bool_], default: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Forward-fill rows where ``ok`` is False with the last ok row (the first ok row before it)."""
+def _hold(values: NDArray[np.float64], ok: NDArray[np.bool_], default: NDArray[np.float64],
+          prev: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """Forward-fill rows where ``ok`` is False with the last ok row (the first ok row before it).
+
+    ``prev``: the held value at the end of the frames before these (a later block of a take);
+    rows before the first ok row then take it.
+    """
     out = np.array(values, copy=True)
     if not ok.any():
-        out[:] = default
+        out[:] = default if prev is None else prev
         return out
     idx = np.where(ok, np.arange(len(ok)), -1)
     idx = np.maximum.accumulate(idx)
-    idx[idx < 0] = int(np.argmax(ok))
-    return out[idx]
+    if prev is None:
+        idx[idx < 0] = int(np.argmax(ok))
+        return out[idx]
+    held = out[np.maximum(idx, 0)]
+    held[idx < 0] = prev
+    return held
+
+
+class _Carry:
+    """What one block of frames hands the next so that blockwise results equal whole-take ones:
+    the last held value of each :func:`_hold`, the last input row and sign parity of each
+    :func:`_continuous`, and the state of each :class:`Unwrap`, keyed by use."""
+
+    def __init__(self) -> None:
+        self.held: dict[object, NDArray[np.float64]] = {}
+        self.cont: dict[object, tuple[NDArray[np.float64], int]] = {}
+        self.unwrap: dict[object, Unwrap] = {}
+
+    def hold(self, key: object, values: NDArray[np.float64], ok: NDArray[np.bool_],
+             default: NDArray[np.float64]) -> NDArray[np.float64]:
+        prev = self.held.get(key)
+        out = _hold(values, ok, default, prev)
+        if prev is not None or ok.any():
+            self.held[key] = np.array(out[-1], copy=True)
+        return out
+
+    def continuous(self, key: object, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        out, state = _continuous_from(q, self.cont.get(key))
+        self.cont[key] = state
+        return out
+
+
+class Unwrap:
+    """``np.unwrap(p, period=period, axis=0)`` over consecutive blocks of a series: each call takes
+    the next rows and returns them unwrapped exactly as one call on the whole series would."""
+
+    def __init__(self, period: float = 2 * np.pi) -> None:
+        self.period = float(period)
+        self.last: NDArray[np.float64] | None = None   # the last input row
+        self.total: NDArray[np.float64] | None = None  # the running sum of the corrections
+
+    def __call__(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
+        p = np.asarray(p, dtype=np.float64)
+        if len(p) == 0:
+            return np.array(p, copy=True)
+        first = self.last is None
+        dd = np.diff(p if first else np.concatenate([self.last[None], p]), axis=0)  # type: ignore[index]
+        # numpy's own steps (numpy.unwrap, floating point, discont = period / 2)
+        high = self.period / 2
+        ddmod = np.mod(dd + high, self.period) - high
+        np.copyto(ddmod, high, where=(ddmod == -high) & (dd > 0))
+        ph_correct = ddmod - dd
+        np.copyto(ph_correct, 0, where=abs(dd) < high)
+        up = np.array(p, copy=True)
+        if first:
+            cum = ph_correct.cumsum(axis=0)
+            up[1:] = p[1:] + cum
+        else:
+            cum = np.concatenate([self.total[None], ph_correct]).cumsum(axis=0)[1:]  # type: ignore[index]
+            up = p + cum
+        self.last = np.array(p[-1], copy=True)
+        if len(cum):
+            self.total = np.array(cum[-1], copy=True)
+        elif self.total is None:
+            self.total = np.zeros(p.shape[1:])
+        return up
 
 
 def solve(
@@ -184,143 +254,246 @@ def solve(
     Returns
     -------
     Kinematics
+
+    See Also
+    --------
+    solve_blocks : the same, a block of frames at a time (long takes).
     """
-    check_param("export", "rest", rest, rest in ("tpose", "first"), "'tpose' or 'first'")
-    check_param("export", "lengths", lengths, lengths in ("calibrated", "exact"), "'calibrated' or 'exact'")
-    sk = motion.skeleton
-    n, nj = motion.n_frames, motion.n_joints
-    if n == 0:
-        raise DataError("Cannot export a motion with no frames.")
-    if sum(p < 0 for p in sk.parents) != 1:
-        raise DataError(
-            f"Export needs a skeleton with exactly one root joint; {sk.name!r} has "
-            f"{sum(p < 0 for p in sk.parents)}. Give the joints a hierarchy (Skeleton parents)."
-        )
-    m_axes = export_axes(motion, axes)
-    pos = np.asarray(motion.positions) @ m_axes.T
-    valid = ~np.isnan(pos[..., 0])
+    plan = _Plan(motion, axes, rest, lengths, orientations, twist_share)
+    return plan.frames(0, motion.n_frames, _Carry())
 
-    # reference frame: the first frame with every joint present (else the most complete one)
-    counts = valid.sum(axis=1)
-    ref = int(np.argmax(counts))
-    full = np.flatnonzero(counts == nj)
-    if full.size:
-        ref = int(full[0])
 
-    lens = bone_lengths(motion)
-    lens_all = bone_lengths(motion, observed_only=False)
-    lens = np.where(np.isfinite(lens), lens, lens_all)
-    rest_dir = np.zeros((nj, 3))
-    offsets = np.zeros((nj, 3))
-    for c, p in enumerate(sk.parents):
-        if p < 0:
-            continue
-        d_ref, ok = _unit(pos[ref, c] - pos[ref, p])
-        table = _tpose_dir(sk.joints[c]) if rest == "tpose" else None
-        if table is not None:
-            d = table
-        elif ok:
-            d = d_ref
-        else:
-            d = np.array([0.0, 1.0, 0.0])
-        rest_dir[c] = d
-        length = lens[c] if np.isfinite(lens[c]) else 0.0
-        offsets[c] = d * length
-    if rest == "tpose":
-        _rigid_clusters(sk.children, pos[ref], valid[ref], rest_dir, sk.joints)
-        for c, p in enumerate(sk.parents):
-            if p >= 0:
-                offsets[c] = rest_dir[c] * (lens[c] if np.isfinite(lens[c]) else 0.0)
-    root = sk.order[0]
-    root_pos = _hold(pos[:, root], valid[:, root], np.zeros(3))
-    offsets[root] = root_pos[0]
+def solve_blocks(
+    motion: Motion,
+    /,
+    *,
+    block: int = 4096,
+    axes: Axes = "auto",
+    rest: Rest = "tpose",
+    lengths: Literal["calibrated", "exact"] = "calibrated",
+    orientations: NDArray[np.float64] | None = None,
+    twist_share: float = 0.5,
+) -> Iterator[Kinematics]:
+    """:func:`solve`, a block of frames at a time: yields the frames ``a:b`` of ``solve(motion)``
+    (same offsets, the same values bit for bit) for consecutive blocks covering the take.
 
-    quat_in = None
-    if orientations is not None:
-        q = np.asarray(orientations, dtype=np.float64)
-        if q.shape != (n, nj, 4):
+    Memory stays in proportion to ``block`` frames (plus a few booleans per sample): the BVH
+    writer streams an hour-long take this way. Rotations of a joint that has no valid frame yet
+    hold its first valid value, so the first block reaches past the last joint's first valid
+    frame (rounded up to whole blocks); with ``orientations`` the whole take is one block.
+    Parameters as :func:`solve`; the checks run before the first block is yielded.
+    """
+    check_param("solve_blocks", "block", block, isinstance(block, int) and block >= 1, "an int >= 1")
+    plan = _Plan(motion, axes, rest, lengths, orientations, twist_share)
+    return plan.blocks(block)
+
+
+class _Plan:
+    """The part of :func:`solve` that needs the whole take (checks, reference frame, rest offsets,
+    where each hold starts), and :meth:`frames`, the rotations of a block of frames."""
+
+    def __init__(self, motion: Motion, axes: Axes, rest: Rest, lengths: Literal["calibrated", "exact"],
+                 orientations: NDArray[np.float64] | None, twist_share: float) -> None:
+        check_param("export", "rest", rest, rest in ("tpose", "first"), "'tpose' or 'first'")
+        check_param("export", "lengths", lengths, lengths in ("calibrated", "exact"),
+                    "'calibrated' or 'exact'")
+        sk = motion.skeleton
+        n, nj = motion.n_frames, motion.n_joints
+        if n == 0:
+            raise DataError("Cannot export a motion with no frames.")
+        if sum(p < 0 for p in sk.parents) != 1:
             raise DataError(
-                f"orientations must have shape (n_frames, n_joints, 4) = {(n, nj, 4)}; got {q.shape}. "
-                "Read them with skelfix.io.azure_csv.read_orientations for the same recording."
+                f"Export needs a skeleton with exactly one root joint; {sk.name!r} has "
+                f"{sum(p < 0 for p in sk.parents)}. Give the joints a hierarchy (Skeleton parents)."
             )
-        quat_in = q
+        self.motion, self.sk, self.lengths = motion, sk, lengths
+        self.m_axes = export_axes(motion, axes)
+        # per sample: valid, and per joint with children the frames its first bone is usable at
+        # (where each hold starts); block by block, no take-sized float arrays
+        self.valid = np.zeros((n, nj), dtype=bool)
+        starts = [0]
+        step = 1 << 14
+        first_ok = np.full(nj, n)
+        pairs = [(c, p) for c, p in enumerate(sk.parents) if p >= 0] if lengths == "exact" else []
+        first_pair = np.full(nj, n)
+        for a in range(0, n, step):
+            pos = self._pos(a, min(n, a + step))
+            val = ~np.isnan(pos[..., 0])
+            self.valid[a:a + len(pos)] = val
+            for j in sk.order:
+                kids = sk.children[j]
+                if kids and first_ok[j] == n:
+                    _, ok = _unit(pos[:, kids[0]] - pos[:, j])
+                    ok &= val[:, j] & val[:, kids[0]]
+                    if ok.any():
+                        first_ok[j] = a + int(np.argmax(ok))
+            for c, p in pairs:
+                both = val[:, c] & val[:, p]
+                if first_pair[c] == n and both.any():
+                    first_pair[c] = a + int(np.argmax(both))
+        root = sk.order[0]
+        vroot = self.valid[:, root]
+        starts += [int(f) for f in first_ok if f < n] + [int(f) for f in first_pair if f < n]
+        if vroot.any():
+            starts.append(int(np.argmax(vroot)))
+        #: frames the first block must reach past (every hold's first value is then inside it)
+        self.first_needed = max(starts) + 1
 
-    local = np.zeros((n, nj, 4))
-    local[..., 3] = 1.0
-    glob: list[Rotation | None] = [None] * nj
-    ident = Rotation.identity(n)
-    for j in sk.order:
-        p = sk.parents[j]
-        base = ident if p < 0 else glob[p]
-        assert base is not None
-        kids = sk.children[j]
-        if not kids:
-            glob[j] = base
-            continue
-        c0 = kids[0]
-        v, ok = _unit(pos[:, c0] - pos[:, j])
-        ok &= valid[:, j] & valid[:, c0]
-        d_now = base.apply(np.tile(rest_dir[c0], (n, 1)))
-        v_safe = np.where(ok[:, None], v, d_now)
-        if len(kids) == 1 and quat_in is not None:
-            target = _orientation_target(quat_in[:, j], m_axes, ref, base, rest_dir[c0], v_safe)
-            start = target
+        # reference frame: the first frame with every joint present (else the most complete one)
+        counts = self.valid.sum(axis=1)
+        ref = int(np.argmax(counts))
+        full = np.flatnonzero(counts == nj)
+        if full.size:
+            ref = int(full[0])
+        self.ref = ref
+        pos_ref = self._pos(ref, ref + 1)[0]
+
+        lens = bone_lengths(motion)
+        lens_all = bone_lengths(motion, observed_only=False)
+        lens = np.where(np.isfinite(lens), lens, lens_all)
+        rest_dir = np.zeros((nj, 3))
+        offsets = np.zeros((nj, 3))
+        for c, p in enumerate(sk.parents):
+            if p < 0:
+                continue
+            d_ref, ok1 = _unit(pos_ref[c] - pos_ref[p])
+            table = _tpose_dir(sk.joints[c]) if rest == "tpose" else None
+            if table is not None:
+                d = table
+            elif ok1:
+                d = d_ref
+            else:
+                d = np.array([0.0, 1.0, 0.0])
+            rest_dir[c] = d
+            length = lens[c] if np.isfinite(lens[c]) else 0.0
+            offsets[c] = d * length
+        if rest == "tpose":
+            _rigid_clusters(sk.children, pos_ref, self.valid[ref], rest_dir, sk.joints)
+            for c, p in enumerate(sk.parents):
+                if p >= 0:
+                    offsets[c] = rest_dir[c] * (lens[c] if np.isfinite(lens[c]) else 0.0)
+        # the root's first held position (that of _hold at frame 0)
+        if vroot.any():
+            r0 = int(np.argmax(vroot))
+            offsets[root] = self._pos(r0, r0 + 1)[0, root]
         else:
-            start = base
-        sw = swing(start.apply(np.tile(rest_dir[c0], (n, 1))), v_safe)
-        rot = sw * start
-        if len(kids) > 1:
-            num = np.zeros(n)
-            den = np.zeros(n)
-            for k in kids[1:]:
-                a = rot.apply(np.tile(rest_dir[k], (n, 1)))
-                b, okk = _unit(pos[:, k] - pos[:, j])
-                okk &= ok & valid[:, k]
-                a_p = a - np.einsum("ij,ij->i", a, v_safe)[:, None] * v_safe
-                b_p = b - np.einsum("ij,ij->i", b, v_safe)[:, None] * v_safe
-                num += np.where(okk, np.einsum("ij,ij->i", np.cross(a_p, b_p), v_safe), 0.0)
-                den += np.where(okk, np.einsum("ij,ij->i", a_p, b_p), 0.0)
-            theta = np.arctan2(num, den)
-            rot = Rotation.from_rotvec(v_safe * theta[:, None]) * rot
-        loc = (base.inv() * rot).as_quat()
-        # keep quaternions in one hemisphere over time (no sign flips between frames)
-        loc = _hold(loc, ok, np.array([0.0, 0.0, 0.0, 1.0]))
-        loc = _continuous(loc)
-        local[:, j] = loc
-        glob[j] = base * Rotation.from_quat(loc)
+            offsets[root] = np.zeros(3)
+        self.rest_dir, self.offsets = rest_dir, offsets
 
-    check_param("export", "twist_share", twist_share,
-                isinstance(twist_share, int | float) and 0.0 <= twist_share <= 1.0, "a float in [0, 1]")
-    if quat_in is None and twist_share > 0:
-        _share_twist(local, sk.children, rest_dir, float(twist_share))
+        self.quat_in = None
+        if orientations is not None:
+            q = np.asarray(orientations, dtype=np.float64)
+            if q.shape != (n, nj, 4):
+                raise DataError(
+                    f"orientations must have shape (n_frames, n_joints, 4) = {(n, nj, 4)}; got {q.shape}. "
+                    "Read them with skelfix.io.azure_csv.read_orientations for the same recording."
+                )
+            self.quat_in = q
+            self.first_needed = n  # the tracker's reference orientation: the whole take at once
+        check_param("export", "twist_share", twist_share,
+                    isinstance(twist_share, int | float) and 0.0 <= twist_share <= 1.0, "a float in [0, 1]")
+        self.twist_share = float(twist_share)
+
+    def _pos(self, a: int, b: int) -> NDArray[np.float64]:
+        # the axes are signed permutations: any block of frames gives the whole take's values
+        return np.asarray(self.motion.positions[a:b]) @ self.m_axes.T
+
+    def blocks(self, block: int) -> Iterator[Kinematics]:
+        n = self.motion.n_frames
+        first = -(-self.first_needed // block) * block
+        carry = _Carry()
+        a = 0
+        while a < n:
+            b = min(n, first if a == 0 else a + block)
+            yield self.frames(a, b, carry)
+            a = b
+
+    def frames(self, a: int, b: int, carry: _Carry) -> Kinematics:
+        """The frames ``a:b`` of the take's kinematics; blocks must come in order with one ``carry``
+        and the first must reach past :attr:`first_needed`."""
+        sk, rest_dir, offsets = self.sk, self.rest_dir, self.offsets
+        n, nj = b - a, self.motion.n_joints
+        pos = self._pos(a, b)
+        valid = self.valid[a:b]
+        root = sk.order[0]
+        root_pos = carry.hold("root", pos[:, root], valid[:, root], np.zeros(3))
+        quat_in = None if self.quat_in is None else self.quat_in[a:b]
+
+        local = np.zeros((n, nj, 4))
+        local[..., 3] = 1.0
+        glob: list[Rotation | None] = [None] * nj
+        ident = Rotation.identity(n)
         for j in sk.order:
             p = sk.parents[j]
             base = ident if p < 0 else glob[p]
             assert base is not None
-            glob[j] = base * Rotation.from_quat(local[:, j])
-
-    translations = None
-    if lengths == "exact":
-        translations = np.broadcast_to(offsets, (n, nj, 3)).copy()
-        for c, p in enumerate(sk.parents):
-            if p < 0:
-                translations[:, c] = root_pos
+            kids = sk.children[j]
+            if not kids:
+                glob[j] = base
                 continue
-            gp = glob[p]
-            assert gp is not None
-            t = gp.inv().apply(np.nan_to_num(pos[:, c] - pos[:, p]))
-            okc = valid[:, c] & valid[:, p]
-            translations[:, c] = _hold(t, okc, offsets[c])
-    return Kinematics(
-        joints=sk.joints,
-        parents=sk.parents,
-        order=sk.order,
-        offsets=offsets,
-        root_position=root_pos,
-        local=local,
-        translations=translations,
-        time=np.asarray(motion.time, dtype=np.float64),
-    )
+            c0 = kids[0]
+            v, ok = _unit(pos[:, c0] - pos[:, j])
+            ok &= valid[:, j] & valid[:, c0]
+            d_now = base.apply(np.tile(rest_dir[c0], (n, 1)))
+            v_safe = np.where(ok[:, None], v, d_now)
+            if len(kids) == 1 and quat_in is not None:
+                target = _orientation_target(quat_in[:, j], self.m_axes, self.ref, base, rest_dir[c0], v_safe)
+                start = target
+            else:
+                start = base
+            sw = swing(start.apply(np.tile(rest_dir[c0], (n, 1))), v_safe)
+            rot = sw * start
+            if len(kids) > 1:
+                num = np.zeros(n)
+                den = np.zeros(n)
+                for k in kids[1:]:
+                    av = rot.apply(np.tile(rest_dir[k], (n, 1)))
+                    bv, okk = _unit(pos[:, k] - pos[:, j])
+                    okk &= ok & valid[:, k]
+                    a_p = av - np.einsum("ij,ij->i", av, v_safe)[:, None] * v_safe
+                    b_p = bv - np.einsum("ij,ij->i", bv, v_safe)[:, None] * v_safe
+                    num += np.where(okk, np.einsum("ij,ij->i", np.cross(a_p, b_p), v_safe), 0.0)
+                    den += np.where(okk, np.einsum("ij,ij->i", a_p, b_p), 0.0)
+                theta = np.arctan2(num, den)
+                rot = Rotation.from_rotvec(v_safe * theta[:, None]) * rot
+            loc = (base.inv() * rot).as_quat()
+            # keep quaternions in one hemisphere over time (no sign flips between frames)
+            loc = carry.hold(("local", j), loc, ok, np.array([0.0, 0.0, 0.0, 1.0]))
+            loc = carry.continuous(("local", j), loc)
+            local[:, j] = loc
+            glob[j] = base * Rotation.from_quat(loc)
+
+        if quat_in is None and self.twist_share > 0:
+            _share_twist(local, sk.children, rest_dir, self.twist_share, carry)
+            if self.lengths == "exact":
+                for j in sk.order:
+                    p = sk.parents[j]
+                    base = ident if p < 0 else glob[p]
+                    assert base is not None
+                    glob[j] = base * Rotation.from_quat(local[:, j])
+
+        translations = None
+        if self.lengths == "exact":
+            translations = np.broadcast_to(offsets, (n, nj, 3)).copy()
+            for c, p in enumerate(sk.parents):
+                if p < 0:
+                    translations[:, c] = root_pos
+                    continue
+                gp = glob[p]
+                assert gp is not None
+                t = gp.inv().apply(np.nan_to_num(pos[:, c] - pos[:, p]))
+                okc = valid[:, c] & valid[:, p]
+                translations[:, c] = carry.hold(("translation", c), t, okc, offsets[c])
+        return Kinematics(
+            joints=sk.joints,
+            parents=sk.parents,
+            order=sk.order,
+            offsets=offsets,
+            root_position=root_pos,
+            local=local,
+            translations=translations,
+            time=np.asarray(self.motion.time[a:b], dtype=np.float64),
+        )
 
 
 def _rigid_clusters(children: tuple[tuple[int, ...], ...], ref_pos: NDArray[np.float64],
@@ -359,33 +532,52 @@ def _rigid_clusters(children: tuple[tuple[int, ...], ...], ref_pos: NDArray[np.f
 
 
 def _share_twist(local: NDArray[np.float64], children: tuple[tuple[int, ...], ...],
-                 rest_dir: NDArray[np.float64], share: float) -> None:
+                 rest_dir: NDArray[np.float64], share: float, carry: _Carry | None = None) -> None:
     """Move ``share`` of each branching joint's twist to its single-child parent (in place).
 
     For a joint ``j`` with one child ``c`` that has several children, the twist of ``c``'s local
     rotation about the bone ``j -> c`` is split: ``j`` turns by ``share`` of it about that bone,
-    ``c`` by the rest. The bone ``j -> c`` lies on that axis, so no joint moves.
+    ``c`` by the rest. The bone ``j -> c`` lies on that axis, so no joint moves. ``carry``: the
+    state of the blocks before (see :func:`solve_blocks`).
     """
+    carry = _Carry() if carry is None else carry
     for j, kids in enumerate(children):
         if len(kids) != 1 or len(children[kids[0]]) < 2:
             continue
         c = kids[0]
         axis = rest_dir[c]
         q = local[:, c]
-        theta = np.unwrap(2.0 * np.arctan2(q[:, :3] @ axis, q[:, 3]))
+        unwrap = carry.unwrap.setdefault(("twist", j), Unwrap())
+        theta = unwrap(2.0 * np.arctan2(q[:, :3] @ axis, q[:, 3]))
         move = Rotation.from_rotvec(np.outer(theta * share, axis))
-        local[:, j] = _continuous((Rotation.from_quat(local[:, j]) * move).as_quat())
-        local[:, c] = _continuous((move.inv() * Rotation.from_quat(q)).as_quat())
+        local[:, j] = carry.continuous(("twist", j), (Rotation.from_quat(local[:, j]) * move).as_quat())
+        local[:, c] = carry.continuous(("twist", c), (move.inv() * Rotation.from_quat(q)).as_quat())
 
 
 def _continuous(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    return _continuous_from(q, None)[0]
+
+
+def _continuous_from(q: NDArray[np.float64], state: tuple[NDArray[np.float64], int] | None
+                     ) -> tuple[NDArray[np.float64], tuple[NDArray[np.float64], int]]:
+    """Quaternion rows with signs flipped so consecutive rows never point apart; ``state`` (the
+    last input row before these and the sign parity there) continues a series across blocks."""
     q = np.array(q, copy=True)
-    if len(q) < 2:
-        return q
-    dots = np.einsum("ij,ij->i", q[1:], q[:-1])
-    flips = np.concatenate([[False], dots < 0])
-    sign = np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)
-    return q * sign[:, None]
+    if state is None:
+        if len(q) < 2:
+            return q, (np.array(q[-1], copy=True), 0) if len(q) else (np.zeros(4), 0)
+        dots = np.einsum("ij,ij->i", q[1:], q[:-1])
+        flips = np.concatenate([[False], dots < 0])
+        parity = np.cumsum(flips)
+    else:
+        if len(q) == 0:
+            return q, state
+        prev, par = state
+        qq = np.concatenate([prev[None], q])
+        dots = np.einsum("ij,ij->i", qq[1:], qq[:-1])
+        parity = np.cumsum(dots < 0) + par
+    sign = np.where(parity % 2 == 1, -1.0, 1.0)
+    return q * sign[:, None], (np.array(q[-1], copy=True), int(parity[-1] % 2))
 
 
 def _orientation_target(q_wxyz: NDArray[np.float64], m_axes: NDArray[np.float64], ref: int,

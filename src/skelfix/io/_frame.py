@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from .._errors import ParameterError
 from ..motion import Motion
 
-__all__ = ["output_frame", "undo_frame", "AXES_CHOICES"]
+__all__ = ["output_frame", "output_flips", "undo_frame", "AXES_CHOICES"]
 
 AXES_CHOICES = ("y-up", "tracker")
 _FLIPS = {"y_down": (1.0, -1.0, -1.0), "y_up": (-1.0, 1.0, -1.0), "none": (1.0, 1.0, 1.0)}
@@ -34,19 +34,27 @@ def output_frame(motion: Motion, axes: str, path: Path) -> tuple[NDArray[np.floa
 
     The tag is ``"tracker"`` (written as recorded) or ``"y_up<-y_down"`` style (turned from ``y_down``).
     """
+    flips, tag = output_flips(motion, axes, path)
+    pos = np.asarray(motion.positions)
+    return (pos if flips is None else pos * flips), tag
+
+
+def output_flips(motion: Motion, axes: str, path: Path) -> tuple[NDArray[np.float64] | None, str]:
+    """:func:`output_frame` without the positions: the per-axis signs to multiply them by (None:
+    as they are) and the tag, for writers that turn a block of frames at a time."""
     a = str(axes).replace("_", "-").lower()
     if a not in AXES_CHOICES:
         raise ParameterError(f"The 'axes' parameter of the {path.suffix or 'marker'} writer must be 'y-up' or "
                              f"'tracker'. Got {axes!r} instead.")
     if a == "tracker":
-        return np.asarray(motion.positions), "tracker"
+        return None, "tracker"
     from ..axes import export_axes
 
     m = export_axes(motion, "auto")
     src = next((k for k, v in _FLIPS.items() if np.array_equal(np.diag(m), v)), "none")
     if src == "none":
-        return np.asarray(motion.positions), "tracker"
-    return np.asarray(motion.positions) * np.array(_FLIPS[src]), f"y_up<-{src}"
+        return None, "tracker"
+    return np.array(_FLIPS[src]), f"y_up<-{src}"
 
 
 def undo_frame(pos: NDArray[np.float64], tag: Any) -> NDArray[np.float64]:

@@ -27,11 +27,12 @@ update_scene_duration=True)``); see ``docs/interop.md``.
 
 from __future__ import annotations
 
+import itertools
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Literal
+from typing import IO, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,7 +41,7 @@ from scipy.spatial.transform import Rotation
 from .._errors import ParameterError, check_param
 from ..atomic import atomic_write, refuse_input_overwrite
 from ..axes import Axes
-from ..joint_rotations import Kinematics, Rest, solve
+from ..joint_rotations import Kinematics, Rest, Unwrap, solve_blocks
 from ..motion import Motion
 
 __all__ = ["write_bvh", "body_paths", "euler_channels"]
@@ -51,15 +52,19 @@ _ORDERS = ("ZXY", "ZYX", "XYZ", "XZY", "YXZ", "YZX")
 
 def euler_channels(kin: Kinematics, rotation_order: str = "ZXY") -> NDArray[np.float64]:
     """``(n_frames, n_joints, 3)`` intrinsic Euler angles in degrees, in ``rotation_order``, unwrapped."""
+    eul = _euler(kin, rotation_order)
+    if len(eul) > 1:
+        eul = np.unwrap(eul, period=360.0, axis=0)
+    return eul
+
+
+def _euler(kin: Kinematics, rotation_order: str) -> NDArray[np.float64]:
     n, nj = kin.local.shape[:2]
     with warnings.catch_warnings():
         # gimbal lock: scipy still returns angles that give the same rotation
         warnings.simplefilter("ignore", UserWarning)
         eul = Rotation.from_quat(kin.local.reshape(-1, 4)).as_euler(rotation_order, degrees=True)
-    eul = eul.reshape(n, nj, 3)
-    if n > 1:
-        eul = np.unwrap(eul, period=360.0, axis=0)
-    return eul
+    return eul.reshape(n, nj, 3)
 
 
 def _name(s: str) -> str:
@@ -89,6 +94,7 @@ def write_bvh(
     orientations: NDArray[np.float64] | None = None,
     twist_share: float = 0.5,
     precision: int = 6,
+    block: int = 4096,
 ) -> list[Path]:
     """Write a motion as BVH with root translation and per-joint rotations.
 
@@ -109,6 +115,9 @@ def write_bvh(
         orientations, ``w, x, y, z``) sets the twist of single-child joints.
     precision
         Decimals written.
+    block
+        Frames solved and written at a time (:func:`skelfix.joint_rotations.solve_blocks`): memory
+        in proportion to it, not to the take; the file is the same for any value.
 
     Returns
     -------
@@ -137,6 +146,7 @@ def write_bvh(
     check_param("write_bvh", "units", units, units in _UNITS, "'m', 'cm' or 'mm'")
     check_param("write_bvh", "precision", precision, isinstance(precision, int) and 1 <= precision <= 12,
                 "an int in 1..12")
+    check_param("write_bvh", "block", block, isinstance(block, int) and block >= 1, "an int >= 1")
     p = Path(path)
     motions = [motion] if isinstance(motion, Motion) else list(motion)
     if not motions:
@@ -147,50 +157,51 @@ def write_bvh(
     refuse_input_overwrite(motions, p)
     for m, t in zip(motions, targets, strict=True):
         refuse_input_overwrite([m], t)
-        kin = solve(m, axes=axes, rest=rest, lengths=lengths, orientations=orientations,
-                    twist_share=twist_share)
-        text = _bvh_text(kin, m.fps, order, _UNITS[units], precision)
+        blocks = solve_blocks(m, block=block, axes=axes, rest=rest, lengths=lengths,
+                              orientations=orientations, twist_share=twist_share)
         with atomic_write(t, "w", encoding="ascii", newline="\n") as f:
-            f.write(text)
+            _write_bvh_text(f, blocks, m.n_frames, m.fps, order, _UNITS[units], precision)
     return targets
 
 
-def _bvh_text(kin: Kinematics, fps: float, order: str, scale: float, precision: int) -> str:
-    n, nj = kin.local.shape[:2]
+def _write_bvh_text(f: IO[str], blocks: Iterator[Kinematics], n: int, fps: float, order: str,
+                    scale: float, precision: int) -> None:
+    """The BVH text of ``blocks`` (consecutive blocks of frames of one take, ``n`` frames in all),
+    written to ``f`` one block of frames at a time; the same text as one block of all frames."""
+    first = next(blocks)
+    nj = first.local.shape[1]
     children: list[list[int]] = [[] for _ in range(nj)]
-    for c, par in enumerate(kin.parents):
+    for c, par in enumerate(first.parents):
         if par >= 0:
             children[par].append(c)
     rot_ch = " ".join(f"{a}rotation" for a in order)
-    exact = kin.translations is not None
+    exact = first.translations is not None
     fmt = f"{{:.{precision}f}}"
     lines = ["HIERARCHY"]
-    channel_blocks: list[NDArray[np.float64]] = []
-    eul = euler_channels(kin, order)
-    root = kin.order[0]
+    channels: list[tuple[str, int]] = []  # the MOTION columns: ("root" | "translation" | "rotation", joint)
+    root = first.order[0]
 
     def emit(j: int, depth: int) -> None:
         ind = "\t" * depth
         kw = "ROOT" if j == root else "JOINT"
-        lines.append(f"{ind}{kw} {_name(kin.joints[j])}")
+        lines.append(f"{ind}{kw} {_name(first.joints[j])}")
         lines.append(f"{ind}{{")
         # the root's OFFSET is zero so that readers that add OFFSET to the position channels and
         # readers that replace it (Blender, bvhio, MotionBuilder) agree
-        off = np.zeros(3) if j == root else kin.offsets[j] * scale
+        off = np.zeros(3) if j == root else first.offsets[j] * scale
         lines.append(f"{ind}\tOFFSET " + " ".join(fmt.format(v) for v in off))
         if j == root or exact:
             lines.append(f"{ind}\tCHANNELS 6 Xposition Yposition Zposition {rot_ch}")
-            tr = kin.root_position if j == root else kin.translations[:, j]  # type: ignore[index]
-            channel_blocks.append(tr * scale)
+            channels.append(("root" if j == root else "translation", j))
         else:
             lines.append(f"{ind}\tCHANNELS 3 {rot_ch}")
-        channel_blocks.append(eul[:, j])
+        channels.append(("rotation", j))
         if children[j]:
             for c in children[j]:
                 emit(c, depth + 1)
         else:
-            length = float(np.linalg.norm(kin.offsets[j])) if j != root else 0.0
-            d = kin.offsets[j] / length if length > 0 else np.array([0.0, 1.0, 0.0])
+            length = float(np.linalg.norm(first.offsets[j])) if j != root else 0.0
+            d = first.offsets[j] / length if length > 0 else np.array([0.0, 1.0, 0.0])
             end = d * max(0.25 * length, 0.02) * scale
             lines.append(f"{ind}\tEnd Site")
             lines.append(f"{ind}\t{{")
@@ -204,7 +215,19 @@ def _bvh_text(kin: Kinematics, fps: float, order: str, scale: float, precision: 
     lines.append(f"Frames: {n}")
     # all digits: Blender's importer ("Update Scene FPS") then gets the exact rate (fps_base 1.0 at 30 fps)
     lines.append(f"Frame Time: {frame_time!r}")
-    data = np.concatenate(channel_blocks, axis=1) if channel_blocks else np.zeros((n, 0))
-    data = np.where(np.abs(data) < 0.5 * 10.0**-precision, 0.0, data)  # no "-0.000000"
-    body = "\n".join(" ".join(fmt.format(v) for v in row) for row in data)
-    return "\n".join(lines) + "\n" + body + "\n"
+    f.write("\n".join(lines) + "\n")
+    unwrap = Unwrap(360.0)  # over the whole take, as euler_channels
+    tiny = 0.5 * 10.0**-precision
+    for kin in itertools.chain([first], blocks):
+        eul = unwrap(_euler(kin, order)) if n > 1 else _euler(kin, order)
+        cols = []
+        for kind, j in channels:
+            if kind == "root":
+                cols.append(kin.root_position * scale)
+            elif kind == "translation":
+                cols.append(kin.translations[:, j] * scale)  # type: ignore[index]
+            else:
+                cols.append(eul[:, j])
+        data = np.concatenate(cols, axis=1)
+        data = np.where(np.abs(data) < tiny, 0.0, data)  # no "-0.000000"
+        f.write("\n".join(" ".join(fmt.format(v) for v in row) for row in data) + "\n")

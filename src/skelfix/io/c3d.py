@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._errors import FileFormatError, MissingDependencyError, ParameterError
+from .._errors import FileFormatError, MissingDependencyError, ParameterError, check_param
 from ..atomic import atomic_path
 from ..motion import Motion
 from ..skeleton import Skeleton
@@ -43,7 +43,7 @@ from ..skeletons import get as get_skeleton
 from ..skeletons import names as skeleton_names
 from . import FormatSpec, register
 from ._common import base_meta, check_plausible, read_bytes
-from ._frame import output_frame, undo_frame
+from ._frame import output_flips, undo_frame
 
 __all__ = ["read_c3d", "write_c3d", "read_c3d_builtin"]
 
@@ -419,7 +419,8 @@ def read_c3d(path: str | Path, /, *, fps: float | None = None) -> Motion:
     return Motion(positions=pos, time=t0 + np.arange(pos.shape[0]) / rate, skeleton=sk, meta=meta)
 
 
-def write_c3d(motion: Motion | Sequence[Motion], path: str | Path, /, *, axes: str = "y-up") -> None:
+def write_c3d(motion: Motion | Sequence[Motion], path: str | Path, /, *, axes: str = "y-up",
+              block: int | None = 4096) -> None:
     """Write the positions as C3D points (mm) with ezc3d; missing samples get residual -1.
 
     ``axes="y-up"`` (default) turns a tracker's camera space to Y up, subject facing +Z (OpenSim,
@@ -428,16 +429,25 @@ def write_c3d(motion: Motion | Sequence[Motion], path: str | Path, /, *, axes: s
     time is kept: the header's first frame is ``round(t0 * rate) + 1`` and ``SKELFIX:START_S`` holds
     ``t0`` exactly (as text); ``SKELFIX:SKELETON`` names a tracker skeleton. C3D has one constant rate:
     frames the tracker dropped are not re-inserted (resample first, ``skelfix convert --resample``).
+
+    ``block``: ezc3d writes the header and the parameter section (from the first frame), skelfix the
+    point records, ``block`` frames at a time (float32 ``x y z residual`` per point, as ezc3d writes
+    them), so memory stays in proportion to the block, not the take; the file is byte for byte the one
+    ezc3d writes alone (``block=None``, which holds ezc3d's own copy of every frame: about 16x the
+    positions array). Takes of more than 65 535 frames are written as ezc3d writes them (its
+    POINT:FRAMES stops at 65 535).
     """
     p = Path(path)
     if not isinstance(motion, Motion):
         raise FileFormatError(p, "a C3D file holds one marker set", fix="write one Motion per file")
+    check_param("write_c3d", "block", block, block is None or (isinstance(block, int) and block >= 1),
+                "None or an int >= 1")
     ez = _ezc3d()
     c = ez.c3d()
     rate = motion.fps
     if not np.isfinite(rate) or rate <= 0:
         rate = 30.0
-    xyz, frame_tag = output_frame(motion, axes, p)
+    flips, frame_tag = output_flips(motion, axes, p)
     c["parameters"]["POINT"]["RATE"]["value"] = [float(rate)]
     c["parameters"]["POINT"]["LABELS"]["value"] = list(motion.joints)
     c["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
@@ -449,16 +459,86 @@ def write_c3d(motion: Motion | Sequence[Motion], path: str | Path, /, *, axes: s
     c.add_parameter("SKELFIX", "START_S", [repr(t0)])
     if motion.skeleton.name in skeleton_names():
         c.add_parameter("SKELFIX", "SKELETON", [motion.skeleton.name])
-    c["header"]["points"]["first_frame"] = max(0, int(round(t0 * rate)))  # ezc3d counts from 0
-    pos = xyz * 1000.0
-    miss = np.isnan(pos[..., 0])
-    pts = np.ones((4, motion.n_joints, motion.n_frames))
-    pts[:3] = np.transpose(np.where(miss[..., None], 0.0, pos), (2, 1, 0))
+    first_frame = max(0, int(round(t0 * rate)))
+    c["header"]["points"]["first_frame"] = first_frame  # ezc3d counts from 0
+    n = motion.n_frames
+    stream = block is not None and n > 1
+    head = _point_block(motion, flips, 0, 1 if stream else n)      # (frames, joints, 4) float32
+    pts = np.ones((4, motion.n_joints, len(head)))
+    pts[:3] = np.transpose(head[..., :3], (2, 1, 0))
     c["data"]["points"] = pts
-    res = np.where(miss, -1.0, 0.0).T[None]
+    res = head[..., 3].astype(np.float64).T[None]
     c["data"]["meta_points"] = {"residuals": res, "camera_masks": np.zeros((7, *res.shape[1:]), dtype=bool)}
     with atomic_path(p) as tmp:
         c.write(str(tmp))
+        if stream:
+            assert block is not None
+            _stream_points(tmp, motion, flips, first_frame, block)
+
+
+def _point_block(motion: Motion, flips: NDArray[np.float64] | None, a: int, b: int) -> NDArray[np.float32]:
+    """Frames ``a:b`` as C3D point records: mm in the output frame, missing at 0 with residual -1
+    (float32, the values ezc3d writes for the float64 points it is given)."""
+    pos = np.asarray(motion.positions[a:b])
+    pos = (pos if flips is None else pos * flips) * 1000.0
+    miss = np.isnan(pos[..., 0])
+    out = np.empty((*pos.shape[:2], 4), dtype=np.float32)
+    out[..., :3] = np.where(miss[..., None], 0.0, pos)
+    out[..., 3] = np.where(miss, -1.0, 0.0)
+    return out
+
+
+def _stream_points(tmp: Path, motion: Motion, flips: NDArray[np.float64] | None, first_frame: int,
+                   block: int) -> None:
+    """Replace the one-frame point data ezc3d wrote to ``tmp`` by every frame, ``block`` at a time,
+    and set the three fields that count frames as ezc3d sets them: header word 5 (the last frame,
+    at most 65 535), POINT:FRAMES (at most 65 535) and ROTATION:DATA_START (the block after the
+    point data, 16 bits as ezc3d stores it); the data are padded with zeros to the next block."""
+    raw = tmp.read_bytes()
+    data_start = struct.unpack("<H", raw[16:18])[0]               # header word 9: first data block
+    at = (data_start - 1) * 512
+    one = motion.n_joints * 16
+    if raw[0] != 2 or raw[1] != 0x50 or len(raw) != at + (one // 512 + 1) * 512:
+        raise RuntimeError(f"ezc3d wrote a C3D layout skelfix does not stream into ({tmp.name})")
+    n = motion.n_frames
+    head = bytearray(raw[:at])
+    fields = _value_offsets(bytes(head))
+    head[8:10] = struct.pack("<H", min(first_frame + n, 0xFFFF))
+    frames_at = fields[("POINT", "FRAMES")]
+    head[frames_at:frames_at + 2] = struct.pack("<H", min(n, 0xFFFF))
+    size = n * one
+    if ("ROTATION", "DATA_START") in fields:
+        rot_at = fields[("ROTATION", "DATA_START")]
+        head[rot_at:rot_at + 2] = struct.pack("<H", (data_start + size // 512 + 1) & 0xFFFF)
+    with open(tmp, "wb") as f:
+        f.write(head)
+        for a in range(0, n, block):
+            f.write(_point_block(motion, flips, a, min(n, a + block)).tobytes())
+        f.write(bytes(512 - size % 512))
+
+
+def _value_offsets(head: bytes) -> dict[tuple[str, str], int]:
+    """Byte offset in ``head`` (a little-endian C3D header and parameter section, as ezc3d writes
+    them) of the first value of every parameter of type int16, by (GROUP, NAME)."""
+    start = (head[0] - 1) * 512
+    groups: dict[int, str] = {}
+    found: dict[tuple[int, str], int] = {}
+    k = start + 4
+    while k + 2 <= len(head):
+        nlen, gid = struct.unpack("bb", head[k:k + 2])
+        if nlen == 0:
+            break
+        name = head[k + 2:k + 2 + abs(nlen)].decode("latin-1").upper()
+        off = k + 2 + abs(nlen)
+        nxt = struct.unpack("<h", head[off:off + 2])[0]
+        if gid < 0:
+            groups[-gid] = name
+        elif head[off + 2] == 2:                                  # type int16
+            found[(gid, name)] = off + 4 + head[off + 3]          # past type, dims count and dims
+        if nxt <= 0:
+            break
+        k = off + nxt
+    return {(groups.get(g, f"#{g}"), name): at for (g, name), at in found.items()}
 
 
 register(FormatSpec(
