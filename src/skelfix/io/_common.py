@@ -144,6 +144,47 @@ def read_lines(path: Path, *, what: str = "text", max_line: int = MAX_LINE_CHARS
     return lines
 
 
+#: bytes per block of the block-wise text readers (Kinect v1, KERAAL)
+TEXT_BLOCK = 8 << 20
+
+
+def text_blocks(raw: bytes, *, max_line: int = MAX_LINE_CHARS,
+                block: int | None = None) -> list[tuple[int, int]] | None:
+    """Where to cut a file's bytes (:func:`read_bytes`) into blocks of whole lines of about ``block``
+    bytes, so that a reader splits and parses one block at a time (:func:`block_lines`) instead of
+    holding the text and the list of its lines (:func:`read_lines`).
+
+    None when the blocks would not give :func:`read_lines`' lines or its checks: an empty, binary
+    or non-ASCII file, or a line longer than ``max_line`` (the caller then takes :func:`read_lines`,
+    which names the problem).
+    """
+    if not raw.strip() or looks_binary(raw[:65536]) or not raw.isascii():
+        return None
+    first = raw.find(b"\n")
+    if (first < 0 and len(raw) > max_line) or first > max_line:
+        return None
+    size = TEXT_BLOCK if block is None else block
+    cuts: list[tuple[int, int]] = []
+    start = 0
+    while start < len(raw):
+        stop = raw.find(b"\n", min(len(raw), start + size))
+        stop = len(raw) if stop < 0 else stop + 1
+        if stop - start > size + max_line + 2:
+            return None   # the line across the cut is longer than max_line
+        cuts.append((start, stop))
+        start = stop
+    return cuts
+
+
+def block_lines(raw: bytes, cut: tuple[int, int], *, max_line: int = MAX_LINE_CHARS) -> list[str] | None:
+    """The lines of one block of :func:`text_blocks` (as :func:`read_lines` splits them), or None
+    when one is longer than ``max_line``."""
+    lines = raw[cut[0]:cut[1]].decode("ascii").splitlines()
+    if max(map(len, lines), default=0) > max_line:
+        return None
+    return lines
+
+
 #: below this many bytes numpy's parser is used: importing pandas costs more than it saves
 PANDAS_MIN_BYTES = 4 << 20
 
@@ -169,7 +210,8 @@ def _precise(pd: Any) -> dict[str, Any]:
     return {"float_precision": "round_trip"} if major < 3 else {}
 
 
-def parse_table(lines: Sequence[str], ncols: int, sep: str | None) -> NDArray[np.float64] | None:
+def parse_table(lines: Sequence[str], ncols: int, sep: str | None, *,
+                size: int | None = None) -> NDArray[np.float64] | None:
     """Fast path: the lines as an ``(n, ncols)`` float table, or None when any line is irregular.
 
     Each line must hold exactly ``ncols`` fields separated by ``sep`` (one trailing ``sep`` allowed);
@@ -177,11 +219,13 @@ def parse_table(lines: Sequence[str], ncols: int, sep: str | None) -> NDArray[np
     any NaN is returned as None (a short line would read as NaN-padded). The C parser of pandas is
     used when it is installed, else :func:`numpy.loadtxt`. On None the caller parses line by line to
     name the bad line and column. Values are correctly rounded (the same floats ``float()`` gives).
+    ``size``: the bytes of the whole table when ``lines`` are one block of it (the parser is
+    chosen for the whole table, so a file read block by block is parsed as in one go).
     """
     if not lines:
         return None
     if sep is None:
-        out = _guarded(lines, ncols, None)
+        out = _guarded(lines, ncols, None, size)
         if out is None or np.isnan(out).any():
             return None
         return out
@@ -195,13 +239,14 @@ def parse_table(lines: Sequence[str], ncols: int, sep: str | None) -> NDArray[np
     for ln in (lines[0], lines[-1]):
         if '"' in ln or "'" in ln:
             return None
-    return _guarded(lines, ncols, sep)
+    return _guarded(lines, ncols, sep, size)
 
 
-def _guarded(lines: Sequence[str], ncols: int, sep: str | None) -> NDArray[np.float64] | None:
+def _guarded(lines: Sequence[str], ncols: int, sep: str | None,
+             size: int | None = None) -> NDArray[np.float64] | None:
     import warnings
 
-    pd = _pandas(sum(map(len, lines[:64])) * max(1, len(lines) // 64))
+    pd = _pandas(sum(map(len, lines[:64])) * max(1, len(lines) // 64) if size is None else size)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # a parser warning means an irregular file: take the slow path

@@ -27,7 +27,17 @@ from ..motion import Motion
 from ..skeleton import Skeleton
 from ..skeletons import get as get_skeleton
 from . import FormatSpec, register
-from ._common import base_meta, check_finite_or_nan, check_plausible, parse_floats, parse_table, read_lines
+from ._common import (
+    base_meta,
+    block_lines,
+    check_finite_or_nan,
+    check_plausible,
+    parse_floats,
+    parse_table,
+    read_bytes,
+    read_lines,
+    text_blocks,
+)
 
 __all__ = ["read_keraal", "read_keraal_orientations", "VICON_TARGETS"]
 
@@ -51,8 +61,48 @@ def _sniff(head: bytes) -> bool:
     return True
 
 
+def _table_blocks(p: Path, raw: bytes) -> tuple[NDArray[np.float64], str, list[int]] | None:
+    """The fast path of :func:`_table` a block of lines at a time (no text, no list of every line):
+    the same table and line numbers, or None (then :func:`_table` reads the lines and names the
+    problem)."""
+    cuts = text_blocks(raw)
+    if cuts is None:
+        return None
+    table: NDArray[np.float64] | None = None
+    line_no: list[int] = []
+    rows = base = n0 = 0
+    for cut in cuts:
+        lines = block_lines(raw, cut)
+        if lines is None:
+            return None
+        nums = [i for i in range(len(lines)) if lines[i].strip()]
+        if nums:
+            if table is None:
+                n0 = len(lines[nums[0]].split())
+                if n0 not in _LAYOUTS:
+                    return None
+                table = np.empty((raw.count(b"\n") + 1, n0))
+            part = parse_table([lines[i] for i in nums], n0, None, size=len(raw))
+            if part is None:
+                return None
+            table[rows:rows + len(part)] = part
+            rows += len(part)
+            line_no.extend(base + i + 1 for i in nums)
+        base += len(lines)
+    if table is None:
+        return None
+    out = table[:rows]
+    check_finite_or_nan(p, out, line_no)
+    return out, _LAYOUTS[n0], line_no
+
+
 def _table(p: Path) -> tuple[NDArray[np.float64], str, list[int]]:
-    lines = read_lines(p, what="a KERAAL text file")
+    raw = read_bytes(p)
+    fast_blocks = _table_blocks(p, raw)
+    if fast_blocks is not None:
+        return fast_blocks
+    lines = read_lines(p, what="a KERAAL text file", raw=raw)
+    del raw
     nums = [i for i in range(len(lines)) if lines[i].strip()]
     if nums:
         n0 = len(lines[nums[0]].split())

@@ -26,7 +26,17 @@ from ..motion import Motion
 from ..skeleton import Skeleton
 from ..skeletons import get as get_skeleton
 from . import FormatSpec, register
-from ._common import base_meta, check_finite_or_nan, check_plausible, parse_floats, parse_table, read_lines
+from ._common import (
+    base_meta,
+    block_lines,
+    check_finite_or_nan,
+    check_plausible,
+    parse_floats,
+    parse_table,
+    read_bytes,
+    read_lines,
+    text_blocks,
+)
 
 __all__ = ["read_kinect_v1_csv", "write_kinect_v1_csv"]
 
@@ -36,22 +46,54 @@ def _sniff(head: bytes) -> bool:
     return len(cells) >= 2 and all(c.replace(b"_", b"").isalnum() and c[:1].isalpha() for c in cells)
 
 
-def _fast(lines: Sequence[str], nj: int) -> tuple[np.ndarray, list[int], list[int]] | None:
-    """The frames parsed in one go when every line is regular (else None: the line-by-line path)."""
-    nums = [i for i in range(1, len(lines)) if lines[i].strip()]
+def _fast(lines: Sequence[str], nj: int, *, first: int = 1, with_label: bool | None = None,
+          size: int | None = None) -> tuple[np.ndarray, list[int], list[int], bool] | None:
+    """The frames of ``lines[first:]`` parsed in one go when every line is regular (else None: the
+    line-by-line path), their labels, line numbers (1-based in ``lines``) and whether a label ends
+    each line (from the first frame unless given: the blocks after the first)."""
+    nums = [i for i in range(first, len(lines)) if lines[i].strip()]
     if not nums or nj < 1:
         return None
     body = [lines[i].strip() for i in nums]
-    with_label = body[0].count(";") == nj
+    if with_label is None:
+        with_label = body[0].count(";") == nj
     triple = r"\s*[^\s;]+\s+[^\s;]+\s+[^\s;]+\s*"
     pat = re.compile(";".join([triple] * nj) + (r";\s*[-+]?\d{1,9}\s*" if with_label else ""))
     if not all(pat.fullmatch(ln) for ln in body):
         return None
-    table = parse_table([ln.replace(";", " ") for ln in body], 3 * nj + int(with_label), None)
+    table = parse_table([ln.replace(";", " ") for ln in body], 3 * nj + int(with_label), None, size=size)
     if table is None:
         return None
     labels = table[:, -1].astype(np.int64).tolist() if with_label else [-1] * len(body)
-    return table[:, :3 * nj].reshape(len(body), nj, 3).copy(), labels, [i + 1 for i in nums]
+    return table[:, :3 * nj].reshape(len(body), nj, 3).copy(), labels, [i + 1 for i in nums], with_label
+
+
+def _fast_blocks(raw: bytes, cuts: list[tuple[int, int]], head: list[str],
+                 nj: int) -> tuple[np.ndarray, list[int], list[int]] | None:
+    """:func:`_fast` a block of lines at a time (``head``: the lines of the first block, header
+    first): the same frames, labels and line numbers without the text or a list of every line."""
+    pos = np.empty((raw.count(b"\n") + 1, nj, 3))
+    labels: list[int] = []
+    line_no: list[int] = []
+    rows = base = 0
+    with_label: bool | None = None
+    for k, cut in enumerate(cuts):
+        lines = head if k == 0 else block_lines(raw, cut)
+        if lines is None:
+            return None
+        if any(ln.strip() for ln in lines[int(k == 0):]):
+            got = _fast(lines, nj, first=int(k == 0), with_label=with_label, size=len(raw))
+            if got is None:
+                return None
+            part, lab, num, with_label = got
+            pos[rows:rows + len(part)] = part
+            rows += len(part)
+            labels.extend(lab)
+            line_no.extend(base + i for i in num)
+        base += len(lines)
+    if not rows:
+        return None
+    return pos[:rows], labels, line_no
 
 
 def read_kinect_v1_csv(path: str | Path, /, *, fps: float = 30.0) -> Motion:
@@ -67,7 +109,16 @@ def read_kinect_v1_csv(path: str | Path, /, *, fps: float = 30.0) -> Motion:
     if not (isinstance(fps, int | float) and fps > 0):
         raise ParameterError(f"The 'fps' parameter of read must be a float > 0. Got {fps!r} instead.")
     p = Path(path)
-    lines = read_lines(p, what="a Kinect v1 CSV")
+    data = read_bytes(p)
+    # the frames a block of lines at a time when the file is plain ASCII text (no text of the whole
+    # file, no list of all its lines); otherwise, or when a block is irregular, the lines
+    cuts = text_blocks(data)
+    head = block_lines(data, cuts[0]) if cuts else None
+    raw: bytes | None = data
+    del data
+    lines: list[str] = head if head is not None and cuts is not None else []
+    if head is None:
+        lines, raw = read_lines(p, what="a Kinect v1 CSV", raw=raw), None
     names = [s.strip() for s in lines[0].split(";") if s.strip()]
     if len(names) <= 1 and "," in lines[0]:
         kg = lines[0].lstrip("\ufeff").lower().startswith("timestamp,hipcenterx")
@@ -89,7 +140,15 @@ def read_kinect_v1_csv(path: str | Path, /, *, fps: float = 30.0) -> Motion:
                                   fix="this is not a PRECOG Kinect v1 CSV; check the file or pass format=...")
         sk = Skeleton.generic("markers", names)
     nj = len(names)
-    fast = _fast(lines, nj)
+    fast: tuple[np.ndarray, list[int], list[int]] | None = None
+    if raw is not None and cuts is not None:
+        fast = _fast_blocks(raw, cuts, lines, nj)
+        if fast is None:
+            lines = read_lines(p, what="a Kinect v1 CSV", raw=raw)
+        raw = None
+    else:
+        one = _fast(lines, nj)
+        fast = None if one is None else one[:3]
     rows: list[np.ndarray] = []
     labels: list[int] = []
     line_no: list[int] = []
