@@ -9,12 +9,14 @@ the file to one frame); Kinect v1 and KERAAL files have no time stamps.
 Run::
 
     python benchmarks/repeated_line.py --data ../shared/data --mb 200 [--workdir DIR]
+        [--formats kinect_v1_csv,keraal] [--before OTHER_CHECKOUT/src]
 """
 
 from __future__ import annotations
 
 import argparse
 import gzip
+import os
 import subprocess
 import sys
 import tempfile
@@ -66,18 +68,31 @@ def main() -> None:
     ap.add_argument("--data", required=True)
     ap.add_argument("--mb", type=float, default=200.0)
     ap.add_argument("--workdir", default=None)
+    ap.add_argument("--formats", default=",".join(FILES), help="comma list of " + ", ".join(FILES))
+    ap.add_argument("--before", default=None, metavar="SRC",
+                    help="also read every file with PYTHONPATH=SRC (another checkout's src/), first")
     args = ap.parse_args()
     work = Path(args.workdir or tempfile.mkdtemp(prefix="skelfix-big-"))
     work.mkdir(parents=True, exist_ok=True)
-    print(f"{'format':<14} {'MB':>6} {'wall s':>7} {'cpu s':>7} {'peak MB':>8}  result")
-    for fmt, parts in FILES.items():
-        src = Path(args.data).joinpath(*parts)
+    codes = [("now", os.environ.get("PYTHONPATH"))]
+    if args.before:
+        codes.insert(0, ("before", args.before))
+    print(f"{'code':>6} {'format':<14} {'MB':>6} {'wall s':>7} {'cpu s':>7} {'peak MB':>8}  result")
+    for fmt in args.formats.split(","):
+        src = Path(args.data).joinpath(*FILES[fmt])
         dst = work / f"big_{fmt}{'.txt' if fmt == 'keraal' else '.csv'}"
         if not dst.exists():
             build(fmt, src, dst, args.mb)
-        out = subprocess.run([sys.executable, "-c", CHILD, str(dst)], capture_output=True, text=True)
-        wall, cpu, rss, how = (out.stdout.strip().split(" ", 3) + ["", "", "", out.stderr[-200:]])[:4]
-        print(f"{fmt:<14} {dst.stat().st_size / 1e6:6.0f} {wall:>7} {cpu:>7} {rss:>8}  {how}", flush=True)
+        for label, pp in codes:
+            env = dict(os.environ)
+            if pp:
+                env["PYTHONPATH"] = pp
+            else:
+                env.pop("PYTHONPATH", None)
+            out = subprocess.run([sys.executable, "-c", CHILD, str(dst)], capture_output=True, text=True, env=env)
+            wall, cpu, rss, how = (out.stdout.strip().split(" ", 3) + ["", "", "", out.stderr[-200:]])[:4]
+            print(f"{label:>6} {fmt:<14} {dst.stat().st_size / 1e6:6.0f} {wall:>7} {cpu:>7} {rss:>8}  {how}",
+                  flush=True)
 
 
 if __name__ == "__main__":

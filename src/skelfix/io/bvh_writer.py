@@ -230,4 +230,6 @@ def _write_bvh_text(f: IO[str], blocks: Iterator[Kinematics], n: int, fps: float
                 cols.append(eul[:, j])
         data = np.concatenate(cols, axis=1)
         data = np.where(np.abs(data) < tiny, 0.0, data)  # no "-0.000000"
-        f.write("\n".join(" ".join(fmt.format(v) for v in row) for row in data) + "\n")
+        # one %-format per block: the same text as fmt.format per value (both are Python's "f" repr)
+        row = " ".join([f"%.{precision}f"] * data.shape[1])
+        f.write("\n".join([row] * len(data)) % tuple(data.ravel().tolist()) + "\n")
