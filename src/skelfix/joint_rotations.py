@@ -160,7 +160,7 @@ def _hold(values: NDArray[np.float64], ok: NDArray[np.bool_], default: NDArray[n
 class _Carry:
     """What one block of frames hands the next so that blockwise results equal whole-take ones:
     the last held value of each :func:`_hold`, the last input row and sign parity of each
-    :func:`_continuous`, and the state of each :class:`Unwrap`, keyed by use."""
+    :func:`_continuous_from`, and the state of each :class:`Unwrap`, keyed by use."""
 
     def __init__(self) -> None:
         self.held: dict[object, NDArray[np.float64]] = {}
@@ -552,10 +552,6 @@ def _share_twist(local: NDArray[np.float64], children: tuple[tuple[int, ...], ..
         move = Rotation.from_rotvec(np.outer(theta * share, axis))
         local[:, j] = carry.continuous(("twist", j), (Rotation.from_quat(local[:, j]) * move).as_quat())
         local[:, c] = carry.continuous(("twist", c), (move.inv() * Rotation.from_quat(q)).as_quat())
-
-
-def _continuous(q: NDArray[np.float64]) -> NDArray[np.float64]:
-    return _continuous_from(q, None)[0]
 
 
 def _continuous_from(q: NDArray[np.float64], state: tuple[NDArray[np.float64], int] | None

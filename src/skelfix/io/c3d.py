@@ -22,7 +22,9 @@ is checked against ezc3d on the files ezc3d does read (tests). A file shorter th
 is reported as truncated.
 
 Writing (ezc3d): points in millimetres, residual -1 for missing samples, POINT:RATE from the motion's
-rate.
+rate. ezc3d writes the header and the parameter section; skelfix then writes the point records a
+block of frames at a time (the bytes ezc3d writes, without its copy of every frame; see
+:func:`write_c3d`).
 """
 
 from __future__ import annotations
@@ -434,8 +436,8 @@ def write_c3d(motion: Motion | Sequence[Motion], path: str | Path, /, *, axes: s
     point records, ``block`` frames at a time (float32 ``x y z residual`` per point, as ezc3d writes
     them), so memory stays in proportion to the block, not the take; the file is byte for byte the one
     ezc3d writes alone (``block=None``, which holds ezc3d's own copy of every frame: about 16x the
-    positions array). Takes of more than 65 535 frames are written as ezc3d writes them (its
-    POINT:FRAMES stops at 65 535).
+    positions array). Takes of more than 65 535 frames are written as ezc3d writes them: its
+    POINT:FRAMES stops at 65 535, and ezc3d reads such a file back as its first 65 535 frames.
     """
     p = Path(path)
     if not isinstance(motion, Motion):
