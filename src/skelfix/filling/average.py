@@ -151,16 +151,100 @@ def probe_gaps(cls: NDArray[np.int64], has: NDArray[np.bool_], per_class: int, /
     return out
 
 
-def _log_ratios(err: NDArray[np.float64]) -> NDArray[np.float64]:
+def _log_ratios(err: NDArray[np.float64], tried: NDArray[np.bool_] | None = None, /) -> NDArray[np.float64]:
     """``log(err / best of the gap)`` per gap and candidate; a candidate without an error on a gap
-    where another has one scores :data:`_FAIL_RATIO`; rows without any error are NaN."""
+    where another has one scores :data:`_FAIL_RATIO` if it was ``tried`` there (run and failed;
+    ``None``: every candidate was), NaN if not (no evidence); rows without any error are NaN."""
     fin = np.isfinite(err)
     best = np.min(np.where(fin, err, np.inf), axis=1, keepdims=True)
     anyf = fin.any(axis=1, keepdims=True)
     with np.errstate(divide="ignore", invalid="ignore"):
         lr = np.log(np.maximum(np.where(fin, err, 1.0), 1e-12) / np.maximum(np.where(anyf, best, 1.0), 1e-12))
-    lr = np.where(fin, np.maximum(lr, 0.0), np.log(_FAIL_RATIO))
+    fail = np.log(_FAIL_RATIO) if tried is None else np.where(tried, np.log(_FAIL_RATIO), np.nan)
+    lr = np.where(fin, np.maximum(lr, 0.0), fail)
     return np.where(anyf, lr, np.nan)
+
+
+def _row_terms(err: NDArray[np.float64], tried: NDArray[np.bool_], local: NDArray[np.bool_],
+               complete: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per gap (row) the log ratios of :func:`_log_ratios` and, on a ``complete`` row (every
+    candidate in the running was scored there), ``log(best / best local candidate)`` (<= 0; NaN
+    where either is missing or the row is not complete)."""
+    lr = _log_ratios(err, tried)
+    fin = np.isfinite(err)
+    best = np.min(np.where(fin, err, np.inf), axis=1)
+    best_loc = np.min(np.where(fin & local[None, :], err, np.inf), axis=1)
+    ok = complete & np.isfinite(best) & np.isfinite(best_loc)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.log(np.maximum(np.where(ok, best, 1.0), 1e-12) / np.maximum(np.where(ok, best_loc, 1.0), 1e-12))
+    return lr, np.where(ok, d, np.nan)
+
+
+def _class_sums(lr: NDArray[np.float64], d: NDArray[np.float64], complete: NDArray[np.bool_],
+                cls: NDArray[np.int64], sel: NDArray[np.bool_], ncls: int
+                ) -> tuple[NDArray[np.float64], ...]:
+    """Per class the sums :func:`_class_logs` needs: of the log ratios and their count, the count on
+    rows that are not complete, and the sum and count of the rows' ``d``."""
+    nc = lr.shape[1]
+    ok = sel[:, None] & np.isfinite(lr)
+    S, N, Nn = np.zeros((ncls, nc)), np.zeros((ncls, nc)), np.zeros((ncls, nc))
+    np.add.at(S, cls, np.where(ok, lr, 0.0))
+    np.add.at(N, cls, ok.astype(np.float64))
+    np.add.at(Nn, cls, (ok & ~complete[:, None]).astype(np.float64))
+    okd = sel & np.isfinite(d)
+    D, ND = np.zeros(ncls), np.zeros(ncls)
+    np.add.at(D, cls, np.where(okd, d, 0.0))
+    np.add.at(ND, cls, okd.astype(np.float64))
+    return S, N, Nn, D, ND
+
+
+def _class_logs(S: NDArray[np.float64], N: NDArray[np.float64], Nn: NDArray[np.float64],
+                D: NDArray[np.float64], ND: NDArray[np.float64]
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The class's ``log r`` (the mean over its complete rows of ``log(best / best local)``; 0
+    without one) and its log score per candidate: the mean of its log ratios, those of the rows
+    that are not complete (relative to the best local candidate there) shifted by ``-log r`` into
+    the complete rows' currency (relative to the best of every candidate); NaN without any."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        logr = np.where(ND > 0, D / np.maximum(ND, 1.0), 0.0)
+        clog = np.where(N > 0, (S - Nn * logr[..., None]) / np.maximum(N, 1.0), np.nan)
+    return logr, clog
+
+
+def gap_log_scores(err: NDArray[np.float64], tried: NDArray[np.bool_], cls: NDArray[np.int64],
+                   sel: NDArray[np.bool_], local: NDArray[np.bool_], complete: NDArray[np.bool_],
+                   /) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Each gap's own log score per candidate and each class's, in one currency.
+
+    ``err`` ``(n_gaps, n_candidates)`` pseudo-gap errors, ``tried`` where a candidate was scored
+    (a tried candidate without an error failed: :data:`_FAIL_RATIO`; one not tried has no
+    evidence there, NaN, never a failure), ``local`` the candidates scored on every gap,
+    ``complete`` the gaps where every candidate in the running was tried (a class's probes).
+    On a complete gap a candidate's log score is ``log(err / best)``; on another (only the local
+    candidates tried) it is ``log(err / best local) - log r``, ``log r`` the class's mean of
+    ``log(best / best local)`` over its complete ``sel`` gaps: the local candidates' scores there
+    are put on the scale of the best of *every* candidate, so that a candidate scored on the
+    probes alone (its class score) is weighed against them fairly. Returns the gaps' log scores
+    ``(n_gaps, n_candidates)`` and the classes' ``(n_classes, n_candidates)`` (the mean over the
+    class's ``sel`` gaps where the candidate was tried).
+    """
+    ncls = int(cls.max()) + 1 if cls.size else 0
+    lr, d = _row_terms(err, tried, local, complete)
+    logr, clog = _class_logs(*_class_sums(lr, d, complete, cls, sel, ncls))
+    own = lr - np.where(complete, 0.0, logr[cls])[:, None]
+    return own, clog
+
+
+def _pool_logs(own: NDArray[np.float64], cls_log: NDArray[np.float64], n_own: NDArray[np.int64],
+               pool: float) -> NDArray[np.float64]:
+    """The log of :func:`pooled_scores` from log scores: the mean of a gap's own (weight
+    ``n_own``) and its class's (weight ``pool``), either alone where the other is missing."""
+    wo = np.where(np.isfinite(own), n_own[:, None].astype(np.float64), 0.0)
+    wc = np.where(np.isfinite(cls_log), float(pool), 0.0)
+    tot = wo + wc
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = (wo * np.nan_to_num(own) + wc * np.nan_to_num(cls_log)) / tot
+    return np.where(tot > 0, v, np.nan)
 
 
 def class_scores(err: NDArray[np.float64], cls: NDArray[np.int64], sel: NDArray[np.bool_],
@@ -198,14 +282,8 @@ def pooled_scores(err: NDArray[np.float64], cls_score: NDArray[np.float64], n_ow
     """Per gap and candidate the score the weights use: the geometric mean of the gap's own
     relative pseudo-gap error (weight ``n_own``, its number of pseudo-gaps) and its class's score
     (weight ``pool``); either alone where the other is missing."""
-    lr = _log_ratios(err)
-    lc = np.log(cls_score)
-    wo = np.where(np.isfinite(lr), n_own[:, None].astype(np.float64), 0.0)
-    wc = np.where(np.isfinite(lc), float(pool), 0.0)
-    tot = wo + wc
     with np.errstate(invalid="ignore", divide="ignore"):
-        v = (wo * np.nan_to_num(lr) + wc * np.nan_to_num(lc)) / tot
-    return np.where(tot > 0, np.exp(v), np.nan)
+        return np.exp(_pool_logs(_log_ratios(err), np.log(cls_score), n_own, pool))
 
 
 @register
@@ -387,6 +465,7 @@ class Average(FillMethod):
         ng, nc = len(gaps_), len(names)
         hid = np.where(pmask[..., None], np.nan, pos)
         err = np.full((ng, nc), np.nan)
+        tried = np.zeros((ng, nc), dtype=bool)     # where each candidate was scored
         gj = np.array([g[0] for g in gaps_], dtype=np.int64)
         glen = np.array([g[2] - g[1] for g in gaps_], dtype=np.int64)
         has = np.array([bool(s) for s in spans], dtype=bool)
@@ -439,6 +518,7 @@ class Average(FillMethod):
             g_bad = np.bincount(sp_gap[mine], weights=~np.isfinite(serr[mine, k]), minlength=ng)
             e = np.where(g_bad == 0, g_tot / np.maximum(n_sp, 1.0), np.nan)
             err[sel, k] = e[sel]
+            tried[sel, k] = True
 
         # the local candidates on every gap's own pseudo-gaps, in one call each (their cost grows
         # with the gaps only); the others on each class's probe gaps alone (their weights on the
@@ -459,9 +539,14 @@ class Average(FillMethod):
                 e = err[idx]
                 allf = np.isfinite(e).all(axis=0)
                 err[np.ix_(np.asarray(idx, dtype=np.int64), np.flatnonzero(allf))] = e[:, allf].mean(axis=0)
-        cscore = class_scores(err, cls, np.ones(ng, dtype=bool))
-        sc = pooled_scores(err, cscore[cls], np.array([len(s) for s in spans]), self.pool)
-        sc = np.where(alive_g, sc, np.nan)
+        # every candidate the class keeps weighs on every gap: by its own pseudo-gaps where it was
+        # scored, pooled with its class score (a candidate scored on the probes only: the class
+        # score alone), the local candidates' scores on the other gaps put into the probes' currency
+        tried_a = tried & alive_g
+        complete = (tried_a | ~alive_g).all(axis=1)
+        own_l, cls_l = gap_log_scores(err, tried_a, cls, np.ones(ng, dtype=bool), local, complete)
+        n_own = np.array([len(s) for s in spans])
+        sc = np.where(alive_g, np.exp(_pool_logs(own_l, cls_l[cls], n_own, self.pool)), np.nan)
         run = _in_running(sc, self.prune)
         # every real gap sample, flat: its row and its gap
         g_a = np.array([g[1] for g in gaps_], dtype=np.int64)
@@ -493,20 +578,27 @@ class Average(FillMethod):
         two = n_sp[sp_gap] == 2
         other = np.where(two, 2 * first_sp[sp_gap] + 1 - np.arange(ns), -1)
         e_loo = np.where(two[:, None], serr[np.maximum(other, 0)], np.nan)   # the other pseudo-gap's errors
-        e_loo = np.where(allowed[sp_gap] & scored[np.maximum(other, 0)], e_loo, np.nan)
+        t_loo = two[:, None] & allowed[sp_gap] & scored[np.maximum(other, 0)]
+        e_loo = np.where(t_loo, e_loo, np.nan)
         n_loo = two.astype(np.int64)
         cs1 = _class_scores_loo(err_all, e_loo, cls, probe, sp_gap)
         alive_s = keep_best(cs1, self.prune, self.keep) & allowed[sp_gap]
         e2 = np.where(alive_s, e_loo, np.nan)
-        # (the class's other gaps keep the real pass's kept candidates: one pseudo-gap seldom
-        # changes which `keep` a class keeps; with one gap per class the class is this gap alone)
-        cs2 = _class_scores_loo(err, e2, cls, np.ones(ng, dtype=bool), sp_gap)
-        # a candidate the gap's own rule shuts out stays out: one not scored beside the gap (not a
-        # probe) counts there as failing (see _log_ratios) wherever a kept candidate was scored
-        own_g = np.zeros((ng, nc), dtype=bool)
-        own_g[sp_gap] = scored
-        shut = ~own_g & (alive_g & own_g & np.isfinite(err_all)).any(axis=1, keepdims=True)
-        sc_s = np.where(alive_s & ~shut[sp_gap], pooled_scores(e2, cs2, n_loo, self.pool), np.nan)
+        t2 = t_loo & alive_s
+        # the gap's rule with its row of evidence replaced by the other pseudo-gap's (the class's
+        # other gaps keep the real pass's kept candidates: one pseudo-gap seldom changes which
+        # `keep` a class keeps; with one gap per class the class is this gap alone): a candidate
+        # scored on the probes only weighs by its class score, as on the real gap
+        complete2 = (t2 | ~alive_s).all(axis=1)
+        lr_g, d_g = _row_terms(err, tried_a, local, complete)
+        lr_s, d_s = _row_terms(e2, t2, local, complete2)
+        sums = _class_sums(lr_g, d_g, complete, cls, np.ones(ng, dtype=bool), int(cls.max()) + 1)
+        mine_ = [_class_sums(lr, d, cp, np.arange(ns), np.ones(ns, dtype=bool), ns)
+                 for lr, d, cp in ((lr_g[sp_gap], d_g[sp_gap], complete[sp_gap]), (lr_s, d_s, complete2))]
+        c_s = cls[sp_gap]
+        logr_s, cls_s = _class_logs(*(t[c_s] - g + n for t, g, n in zip(sums, mine_[0], mine_[1], strict=True)))
+        own_s = lr_s - np.where(complete2, 0.0, logr_s)[:, None]
+        sc_s = np.where(alive_s, np.exp(_pool_logs(own_s, cls_s, n_loo, self.pool)), np.nan)
         run_s = _in_running(sc_s, self.prune)
         for k in range(nc):   # a candidate in the running that was not scored there
             need = run_s[:, k] & ~scored[:, k]
