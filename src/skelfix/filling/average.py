@@ -15,15 +15,19 @@ geometric mean over the probes of each candidate's error relative to the best of
 best and within ``prune`` times the best. A gap's score for a candidate is the geometric mean of its
 own relative pseudo-gap error (weighted by its number of pseudo-gaps) and its class's score
 (weighted ``pool``); its weights are ``(best score / score) ** power`` over the candidates within
-``prune`` of its best. With one gap per class (a bench case) this is the per-gap rule
-``(best error / error) ** power`` of the first version. Candidates that do not meet the observed
+``prune`` of its best. A candidate scored on the probes only has no error of its own beside the
+class's other gaps: there it weighs by its class score alone (missing evidence is not a failure),
+and the local candidates' own errors there, relative to the best *local* candidate, are shifted by
+the class's mean ratio of the best candidate to the best local one on the probes, so that every
+score is relative to the best of all candidates (:func:`gap_log_scores`). With one gap per class
+(a bench case) this is the per-gap rule ``(best error / error) ** power`` of the first version. Candidates that do not meet the observed
 samples at the gap's edges (``pca``, or a name this module does not know) are blended into the
 observed data: the combination is shifted, linearly faded across the gap, to meet the
 edge-continuous candidates' own combination at the first and last gap frame.
 
 Cost: the local candidates (``dsra``, the interpolants) are scored on every gap's own pseudo-gaps in
 one call each; every other candidate only on the class probes (so its scoring cost is bounded per
-class, not per gap), and on the class's other gaps it weighs by the class's score. Gaps of at most
+class, not per gap), and on the class's other gaps it weighs by its class score. Gaps of at most
 ``short_frames`` frames (default 0: none) use the local candidates alone, and the pose-space
 candidates (``kalman``, ``pca``: their cost grows with the frames of context) skip gaps shorter
 than ``pose_frames``. Each
@@ -35,8 +39,10 @@ gaps, not to its length squared.
 
 Expected error: each call also combines the candidates' estimates of every pseudo-gap (those the
 scoring made) into the average's own fill of it, weighed by the gap's rule with that pseudo-gap
-left out of the evidence, and keeps it for :meth:`Average.pseudo_fills`; the repair's
-expected-error pass takes it instead of running the average once more (:class:`PseudoFills`).
+left out of the evidence (a candidate scored on the probes only weighs there by its class score,
+as on the real gap, and is run on the pseudo-gaps where it is in the running), and keeps it for
+:meth:`Average.pseudo_fills`; the repair's expected-error pass takes it instead of running the
+average once more (:class:`PseudoFills`).
 """
 
 from __future__ import annotations
