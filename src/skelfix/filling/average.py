@@ -20,10 +20,11 @@ class's other gaps: there it weighs by its class score alone (missing evidence i
 and the local candidates' own errors there, relative to the best *local* candidate, are shifted by
 the class's mean ratio of the best candidate to the best local one on the probes, so that every
 score is relative to the best of all candidates (:func:`gap_log_scores`). With one gap per class
-(a bench case) this is the per-gap rule ``(best error / error) ** power`` of the first version. Candidates that do not meet the observed
-samples at the gap's edges (``pca``, or a name this module does not know) are blended into the
-observed data: the combination is shifted, linearly faded across the gap, to meet the
-edge-continuous candidates' own combination at the first and last gap frame.
+(a bench case) this is the per-gap rule ``(best error / error) ** power`` of the first version.
+Candidates that do not meet the observed samples at the gap's edges (``pca``, or a name this
+module does not know) are blended into the observed data: the combination is shifted, linearly
+faded across the gap, to meet the edge-continuous candidates' own combination at the first and
+last gap frame.
 
 Cost: the local candidates (``dsra``, the interpolants) are scored on every gap's own pseudo-gaps in
 one call each; every other candidate only on the class probes (so its scoring cost is bounded per
