@@ -12,7 +12,7 @@ import numpy as np
 from skelfix import Motion, skeletons
 from skelfix.expected_error import expected_errors
 from skelfix.filling import get_method
-from skelfix.filling.average import _pool_logs, class_of, gap_log_scores, probe_gaps
+from skelfix.filling.average import Average, _pool_logs, class_of, gap_log_scores, probe_gaps
 
 
 def _low_rank(n: int = 1200, seed: int = 0, noise: float = 0.002):
@@ -111,3 +111,33 @@ def test_missing_evidence_is_not_a_failure_and_shares_the_class_currency():
     L_f, _ = gap_log_scores(err_f, tried, cls, np.ones(2, dtype=bool), local, tried.all(axis=1))
     assert L_f[0, 1] > np.log(100.0) and np.isnan(L_f[1, 1])
 
+
+
+def test_a_candidate_with_a_negligible_share_on_the_probes_is_not_run_on_the_class(monkeypatch):
+    # linear and pchip 10 mm off, kalman 29 mm off (inside prune=3): kalman's weight is
+    # (10/29)^4 / (2 + (10/29)^4) = 0.7 % of the class's; with min_share=0.01 it is scored on the
+    # probes and never run on the real gaps, with min_share=0 it is run and weighs
+    sk, t, truth = _low_rank(n=600)
+    spans = [(7, a, a + 10) for a in range(40, 560, 40)]
+    pos, fill = _cut(truth, spans)
+    off = {"linear": 0.010, "pchip": 0.010, "kalman": 0.029}
+    calls: list[tuple[str, int]] = []
+
+    def fake(self, name, p, tm, want, skel):
+        calls.append((name, int(want.sum())))
+        out = np.full(p.shape, np.nan)
+        out[want] = truth[want] + np.array([off[name], 0.0, 0.0])
+        return out
+
+    monkeypatch.setattr(Average, "_call", fake)
+    cands = ("linear", "pchip", "kalman")
+    for share, runs_real in ((0.01, False), (0.0, True)):
+        calls.clear()
+        got = get_method("average", candidates=cands, min_share=share).fill_array(
+            pos.copy(), t, fillable=fill, skeleton=sk)
+        kal = [w for nm, w in calls if nm == "kalman"]
+        assert kal[0] == 8 * 2 * 10                      # scored on the 8 probes' pseudo-gaps
+        assert (int(fill.sum()) in kal) is runs_real     # the real gaps
+        w_k = (got[fill][:, 0] - truth[fill][:, 0] - 0.010) / 0.019
+        np.testing.assert_allclose(w_k, 0.0 if not runs_real else w_k[0], atol=1e-12)
+        assert bool(w_k[0] > 0.001) is runs_real

@@ -331,6 +331,9 @@ class Average(FillMethod):
         pose-space candidates matter; 2 saves about a fifth of the time on long Azure takes).
     pose_frames
         The pose-space candidates (``kalman``, ``pca``) skip gaps shorter than this.
+    min_share
+        A candidate whose mean weight over a class's probes is below this share is not run on
+        the class's gaps (a cost saving; 0 = every candidate in the running is run).
     """
 
     name = "average"
@@ -349,6 +352,7 @@ class Average(FillMethod):
     pool: float = 2.0
     short_frames: int = 0
     pose_frames: int = 3
+    min_share: float = 0.01
 
     def validate(self) -> None:
         c = self.candidates
@@ -375,6 +379,8 @@ class Average(FillMethod):
         check_param("average", "pose_frames", self.pose_frames,
                     isinstance(self.pose_frames, int) and not isinstance(self.pose_frames, bool)
                     and self.pose_frames >= 0, "an int >= 0")
+        check_param("average", "min_share", self.min_share,
+                    _is_num(self.min_share) and 0 <= self.min_share < 1, "a float in [0, 1)")
         check_param("average", "pool", self.pool, _is_num(self.pool) and 0 <= self.pool <= 1e6,
                     "a float in [0, 1e6]")
         check_param("average", "chunk_s", self.chunk_s,
@@ -554,6 +560,9 @@ class Average(FillMethod):
         own_l, cls_l = gap_log_scores(err, tried_a, cls, np.ones(ng, dtype=bool), local, complete)
         n_own = np.array([len(s) for s in spans])
         sc = np.where(alive_g, np.exp(_pool_logs(own_l, cls_l[cls], n_own, self.pool)), np.nan)
+        # a candidate with a negligible share of the weight on its class's probes is not run there
+        small = _negligible(sc, probe, cls, self.prune, self.power, self.min_share)
+        sc = np.where(small[cls], np.nan, sc)
         run = _in_running(sc, self.prune)
         # every real gap sample, flat: its row and its gap
         g_a = np.array([g[1] for g in gaps_], dtype=np.int64)
@@ -605,7 +614,7 @@ class Average(FillMethod):
         c_s = cls[sp_gap]
         logr_s, cls_s = _class_logs(*(t[c_s] - g + n for t, g, n in zip(sums, mine_[0], mine_[1], strict=True)))
         own_s = lr_s - np.where(complete2, 0.0, logr_s)[:, None]
-        sc_s = np.where(alive_s, np.exp(_pool_logs(own_s, cls_s, n_loo, self.pool)), np.nan)
+        sc_s = np.where(alive_s & ~small[c_s], np.exp(_pool_logs(own_s, cls_s, n_loo, self.pool)), np.nan)
         run_s = _in_running(sc_s, self.prune)
         for k in range(nc):   # a candidate in the running that was not scored there
             need = run_s[:, k] & ~scored[:, k]
@@ -661,6 +670,24 @@ class PseudoFills:
         out = np.full(shape, np.nan)
         out[self.rows, self.cols] = self.values
         return out
+
+
+def _negligible(sc: NDArray[np.float64], probe: NDArray[np.bool_], cls: NDArray[np.int64], prune: float,
+                power: float, min_share: float) -> NDArray[np.bool_]:
+    """``(n_classes, n_candidates)``: the candidates whose mean weight (:func:`_weights`) over the
+    class's probe gaps is below ``min_share`` (never a class's only candidate with weight)."""
+    ncls = int(cls.max()) + 1 if cls.size else 0
+    nc = sc.shape[1]
+    if min_share <= 0 or not probe.any():
+        return np.zeros((ncls, nc), dtype=bool)
+    w, _ = _weights(sc[probe], np.isfinite(sc[probe]), prune, power)
+    tot = np.zeros((ncls, nc))
+    np.add.at(tot, cls[probe], w)
+    cnt = np.bincount(cls[probe], minlength=ncls).astype(np.float64)
+    share = tot / np.maximum(cnt, 1.0)[:, None]
+    small = (cnt[:, None] > 0) & (share < min_share)
+    small &= (share >= min_share).any(axis=1, keepdims=True)
+    return np.asarray(small, dtype=bool)
 
 
 def _in_running(sc: NDArray[np.float64], prune: float) -> NDArray[np.bool_]:
