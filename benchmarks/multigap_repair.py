@@ -13,8 +13,10 @@ Run::
     python benchmarks/multigap_repair.py DATA_DIR [DATA_DIR ...] [--skeleton kinect_v2] \\
         [--seed 0] [--reps 3] [--method average] [--max-takes 4]
 
-Prints per gap length: spans, median and mean error (mm), median actual/expected error, share of
-spans under 2x the expected error, Spearman rank correlation of expected and actual.
+Prints per gap length: spans, spans left unfilled (a hidden stretch that joined a gap of the take
+longer than ``max_gap_s``), median and mean error (mm) of the filled ones, median actual/expected
+error, share of spans under 2x the expected error, Spearman rank correlation of expected and
+actual ("all": the spans with an expected error).
 """
 
 from __future__ import annotations
@@ -88,7 +90,7 @@ def main() -> None:
     names = ", ".join(Path(str(t.meta.get("source", "?"))).name for t in takes)
     print(f"takes={len(takes)} ({names}) seed={args.seed} reps={args.reps} "
           f"method={args.method or 'default'}")
-    print(f"{'gap@30Hz':>8}{'spans':>6}{'median':>8}{'mean':>8}{'act/exp':>8}{'<2exp':>7}{'rho':>6}")
+    print(f"{'gap@30Hz':>8}{'spans':>6}{'unfilled':>9}{'median':>8}{'mean':>8}{'act/exp':>8}{'<2exp':>7}{'rho':>6}")
     pa: list[float] = []
     pe: list[float] = []
     for m30 in LENGTHS_30HZ:
@@ -97,10 +99,12 @@ def main() -> None:
         pa += act[ok].tolist()
         pe += exp[ok].tolist()
         ratio = act[ok] / exp[ok]
-        print(f"{m30:>8}{act.size:>6}{np.median(act):>8.1f}{act.mean():>8.1f}{np.median(ratio):>8.2f}"
+        got = act[np.isfinite(act)]
+        print(f"{m30:>8}{act.size:>6}{act.size - got.size:>9}{np.median(got):>8.1f}{got.mean():>8.1f}"
+              f"{np.median(ratio):>8.2f}"
               f"{np.mean(ratio < 2):>7.2f}{spearmanr(exp[ok], act[ok]).statistic:>6.2f}")
     a_, e_ = np.array(pa), np.array(pe)
-    print(f"{'all':>8}{a_.size:>6}{np.median(a_):>8.1f}{a_.mean():>8.1f}{np.median(a_ / e_):>8.2f}"
+    print(f"{'all':>8}{a_.size:>6}{'':>9}{np.median(a_):>8.1f}{a_.mean():>8.1f}{np.median(a_ / e_):>8.2f}"
           f"{np.mean(a_ / e_ < 2):>7.2f}{spearmanr(e_, a_).statistic:>6.2f}")
 
 
