@@ -22,8 +22,10 @@ is checked against ezc3d on the files ezc3d does read (tests). A file shorter th
 is reported as truncated.
 
 Writing (ezc3d): points in millimetres, residual -1 for missing samples, POINT:RATE from the motion's
-rate. ezc3d writes the header and the parameter section; skelfix then writes the point records a
-block of frames at a time (the bytes ezc3d writes, without its copy of every frame; see
+rate. Takes past the header's 16-bit frame range carry their count in TRIAL:ACTUAL_START_FIELD /
+ACTUAL_END_FIELD and POINT:LONG_FRAMES, as the C3D standard says; the reader takes it from there.
+ezc3d writes the header and the parameter section; skelfix then writes the point records a block of
+frames at a time (the bytes ezc3d writes, without its copy of every frame; see
 :func:`write_c3d`).
 """
 
@@ -268,6 +270,67 @@ def _layout(path: Path, raw: bytes) -> dict[str, Any]:
             "scale_h": scale_h, "rate_h": rate_h, "data_block": data_block, "proc": proc, "params": prm}
 
 
+def _words_value(v: Any) -> int | None:
+    """A TRIAL frame number: two unsigned 16-bit words, least significant first."""
+    if not isinstance(v, np.ndarray) or v.dtype.kind != "i" or v.size != 2:
+        return None
+    w = v.reshape(-1).astype(np.int64) & 0xFFFF
+    return int(w[0]) + (int(w[1]) << 16)
+
+
+def _frame_count(L: dict[str, Any], raw: bytes, off: int, per_frame: int) -> tuple[int, str]:
+    """How many frames the file holds, and where that was read.
+
+    The header range (16 bits) counts, unless it or POINT:FRAMES says 65535: then, as the C3D
+    standard says, a floating POINT:FRAMES, POINT:LONG_FRAMES or the TRIAL:ACTUAL_START_FIELD /
+    ACTUAL_END_FIELD range (32-bit, lsb word first) counts, and without those the whole frames in the
+    data section (writers that stop every count at 65535, such as ezc3d alone). A count larger than
+    the file is left for the caller to report as truncation.
+    """
+    prm: _Params = L["params"]
+    n = L["last"] - L["first"] + 1
+    pf = prm.get("POINT", "FRAMES")
+    pf_n = None
+    if isinstance(pf, np.ndarray) and pf.size:
+        v = pf.reshape(-1)[0]
+        pf_n = int(v) & 0xFFFF if pf.dtype.kind == "i" else int(v)   # int16 is read unsigned
+    if pf_n is not None and pf_n > 0xFFFF:
+        return pf_n, "POINT:FRAMES"                                   # stored as a float
+    if not (L["last"] == 0xFFFF or pf_n == 0xFFFF):
+        return n, "header"
+    has = max(0, len(raw) - off) // per_frame if per_frame else 0
+    candidates: list[tuple[int, str]] = []
+    lf = prm.get("POINT", "LONG_FRAMES")
+    if isinstance(lf, np.ndarray) and lf.size and np.isfinite(lf.reshape(-1)[0]):
+        candidates.append((int(lf.reshape(-1)[0]), "POINT:LONG_FRAMES"))
+    a, b = (_words_value(prm.get("TRIAL", k)) for k in ("ACTUAL_START_FIELD", "ACTUAL_END_FIELD"))
+    if a is not None and b is not None and b >= a:
+        candidates.append((b - a + 1, "TRIAL:ACTUAL_END_FIELD"))
+        # some writers combine the words as lsb + 65535 * msb (a slip in the standard's text)
+        wa, wb = (prm.get("TRIAL", k).reshape(-1).astype(np.int64) & 0xFFFF
+                  for k in ("ACTUAL_START_FIELD", "ACTUAL_END_FIELD"))
+        alt = int(wb[0] + 65535 * wb[1]) - int(wa[0] + 65535 * wa[1]) + 1
+        if b - a + 1 > has >= alt > 0:
+            candidates.append((alt, "TRIAL:ACTUAL_END_FIELD (lsb + 65535 msb)"))
+    fits = [c for c in candidates if 0xFFFF < c[0] <= has]
+    if fits:
+        return fits[0]
+    big = [c for c in candidates if c[0] > 0xFFFF]
+    if big:
+        return big[0]                                                 # more than the file: truncated
+    rot = _first(prm.get("ROTATION", "USED"), 0)
+    if has > max(n, pf_n or 0) and not rot:
+        # the data section holds more whole frames than 65535; the zeros that pad its last block
+        # to 512 bytes are not frames
+        pad_from = max(0, (len(raw) - off - 511 + per_frame - 1) // per_frame)
+        end = has
+        while end > max(pad_from, n) and not any(raw[off + (end - 1) * per_frame:off + end * per_frame]):
+            end -= 1
+        if end > max(n, pf_n or 0):
+            return end, "data section"
+    return max(n, pf_n or 0), "POINT:FRAMES" if (pf_n or 0) > n else "header"
+
+
 def read_c3d_builtin(path: str | Path, /) -> tuple[NDArray[np.float64], NDArray[np.float64], list[str],
                                                    float, str]:
     """Point data of a C3D file with skelfix's own reader.
@@ -277,6 +340,11 @@ def read_c3d_builtin(path: str | Path, /) -> tuple[NDArray[np.float64], NDArray[
     xyz, residual, labels, rate, units
         ``xyz`` ``(n_frames, n_points, 3)`` in file units, ``residual`` ``(n_frames, n_points)``
         (negative = invalid), the labels, POINT:RATE (else the header rate) and POINT:UNITS.
+
+    The frame count is the header's range; when it or POINT:FRAMES says 65535 (16 bits full), a
+    floating POINT:FRAMES, POINT:LONG_FRAMES or the TRIAL:ACTUAL_START_FIELD / ACTUAL_END_FIELD
+    range counts, and without them the whole frames the data section holds (zero padding of the
+    last block excluded). A count past the end of the file is a truncation error.
     """
     p = Path(path)
     raw = read_bytes(p)
@@ -286,17 +354,14 @@ def read_c3d_builtin(path: str | Path, /) -> tuple[NDArray[np.float64], NDArray[
     scale = float(_first(prm.get("POINT", "SCALE"), L["scale_h"]))
     rate = float(_first(prm.get("POINT", "RATE"), L["rate_h"]))
     start = int(_first(prm.get("POINT", "DATA_START"), 0)) or L["data_block"]
-    n_frames = L["last"] - L["first"] + 1
-    pf = prm.get("POINT", "FRAMES")
-    if L["last"] == 65535 and pf is not None and int(_first(pf, 0)) > n_frames:
-        n_frames = int(_first(pf, 0))  # the 16-bit header field overflowed
-    if n_frames <= 0:
-        raise FileFormatError(p, f"the header gives {n_frames} frames", where="byte 6",
-                              fix="the file holds no frames")
     is_float = scale < 0
     item = 4 if is_float else 2
     per_frame = (4 * n_points + L["analog_total"]) * item
     off = (start - 1) * 512
+    n_frames, _ = _frame_count(L, raw, off, per_frame)
+    if n_frames <= 0:
+        raise FileFormatError(p, f"the header gives {n_frames} frames", where="byte 6",
+                              fix="the file holds no frames")
     need = off + per_frame * n_frames
     if need > len(raw):
         have = max(0, (len(raw) - off) // per_frame) if per_frame else 0
@@ -350,6 +415,11 @@ def _unique(labels: Sequence[str]) -> list[str]:
 def read_c3d(path: str | Path, /, *, fps: float | None = None) -> Motion:
     """Read the 3-D points of a C3D file as a marker Motion (metres, NaN where invalid).
 
+    The frame count is the header's, or (when it or POINT:FRAMES says 65535) the one in the long-take
+    parameters or the data section (see :func:`read_c3d_builtin`). ezc3d reads only the header's
+    16-bit range (a known ezc3d limit): when it returns fewer frames than the file holds, the built-in
+    reader's points are used, with ``meta['c3d_reader'] = "skelfix"`` and the reason in ``meta['c3d_note']``.
+
     Parameters
     ----------
     path
@@ -383,6 +453,12 @@ def read_c3d(path: str | Path, /, *, fps: float | None = None) -> Motion:
         units = (u[0] if u else "mm").strip("\x00 ").lower() or "mm"
         labels = (labels + [f"POINT{i + 1}" for i in range(len(labels), xyz.shape[1])])[:xyz.shape[1]]
         reader = "ezc3d"
+        if xyz.shape[0] < builtin[0].shape[0]:
+            # ezc3d counts frames from the 16-bit header only: a longer take is read in full here
+            note = (f"ezc3d read {xyz.shape[0]} of the {builtin[0].shape[0]} frames (it stops at the "
+                    "header's 16-bit range, 65535): the built-in reader read them all")
+            xyz, res, labels, rate, units = builtin
+            reader = "skelfix"
     except (OSError, ValueError, RuntimeError, IndexError, KeyError) as e:
         note = f"ezc3d refused the file: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
         xyz, res, labels, rate, units = builtin
@@ -436,8 +512,14 @@ def write_c3d(motion: Motion | Sequence[Motion], path: str | Path, /, *, axes: s
     point records, ``block`` frames at a time (float32 ``x y z residual`` per point, as ezc3d writes
     them), so memory stays in proportion to the block, not the take; the file is byte for byte the one
     ezc3d writes alone (``block=None``, which holds ezc3d's own copy of every frame: about 16x the
-    positions array). Takes of more than 65 535 frames are written as ezc3d writes them: its
-    POINT:FRAMES stops at 65 535, and ezc3d reads such a file back as its first 65 535 frames.
+    positions array).
+
+    Takes whose last frame is past 65 535 (the header's 16-bit range; a late start counts) are written
+    as the C3D standard says (c3d.org, "the C3D frame count"): header range 1..65535, POINT:FRAMES
+    65535, TRIAL:ACTUAL_START_FIELD / ACTUAL_END_FIELD = the real first and last frame as two
+    unsigned 16-bit words (lsb, msb), POINT:LONG_FRAMES = the frame count (float); every point record
+    is written, and :func:`read_c3d` reads every frame back. ezc3d 1.7.2 reads only the header's range:
+    it sees the first 65 535 frames of such a file. Takes within the range are written as before.
     """
     p = Path(path)
     if not isinstance(motion, Motion):
@@ -462,8 +544,16 @@ def write_c3d(motion: Motion | Sequence[Motion], path: str | Path, /, *, axes: s
     if motion.skeleton.name in skeleton_names():
         c.add_parameter("SKELFIX", "SKELETON", [motion.skeleton.name])
     first_frame = max(0, int(round(t0 * rate)))
-    c["header"]["points"]["first_frame"] = first_frame  # ezc3d counts from 0
     n = motion.n_frames
+    long_take = first_frame + n > 0xFFFF    # the 16-bit header range cannot hold the frames
+    if long_take:
+        # the C3D frame count (c3d.org): header range 1..65535, the real range and count in the
+        # parameters (32-bit TRIAL words, float POINT:LONG_FRAMES); POINT:FRAMES stays 65535
+        c.add_parameter("POINT", "LONG_FRAMES", [float(n)])
+        c.add_parameter("TRIAL", "ACTUAL_START_FIELD", _words(ez, first_frame + 1))
+        c.add_parameter("TRIAL", "ACTUAL_END_FIELD", _words(ez, first_frame + n))
+    hdr_first = 0 if long_take else first_frame
+    c["header"]["points"]["first_frame"] = hdr_first  # ezc3d counts from 0
     stream = block is not None and n > 1
     head = _point_block(motion, flips, 0, 1 if stream else n)      # (frames, joints, 4) float32
     pts = np.ones((4, motion.n_joints, len(head)))
@@ -475,7 +565,15 @@ def write_c3d(motion: Motion | Sequence[Motion], path: str | Path, /, *, axes: s
         c.write(str(tmp))
         if stream:
             assert block is not None
-            _stream_points(tmp, motion, flips, first_frame, block)
+            _stream_points(tmp, motion, flips, hdr_first, block)
+
+
+def _words(ez: Any, value: int) -> Any:
+    """A 32-bit frame number as the two unsigned 16-bit words (lsb, msb) of a TRIAL parameter, in
+    the int vector ezc3d stores as int16 (a word above 32 767 is passed as its signed twin: the same
+    two bytes)."""
+    lsb, msb = value & 0xFFFF, (value >> 16) & 0xFFFF
+    return ez.ezc3d.VecInt([w - 0x10000 if w > 0x7FFF else w for w in (lsb, msb)])
 
 
 def _point_block(motion: Motion, flips: NDArray[np.float64] | None, a: int, b: int) -> NDArray[np.float32]:
@@ -494,8 +592,9 @@ def _stream_points(tmp: Path, motion: Motion, flips: NDArray[np.float64] | None,
                    block: int) -> None:
     """Replace the one-frame point data ezc3d wrote to ``tmp`` by every frame, ``block`` at a time,
     and set the three fields that count frames as ezc3d sets them: header word 5 (the last frame,
-    at most 65 535), POINT:FRAMES (at most 65 535) and ROTATION:DATA_START (the block after the
-    point data, 16 bits as ezc3d stores it); the data are padded with zeros to the next block."""
+    at most 65 535; a longer take's range is in its TRIAL parameters), POINT:FRAMES (at most
+    65 535) and ROTATION:DATA_START (the block after the point data, 16 bits as ezc3d stores it);
+    the data are padded with zeros to the next block."""
     raw = tmp.read_bytes()
     data_start = struct.unpack("<H", raw[16:18])[0]               # header word 9: first data block
     at = (data_start - 1) * 512
