@@ -97,11 +97,11 @@ def test_exactly_65535_frames_is_the_ezc3d_file(tmp_path):
     assert skelfix.read(tmp_path / "ours.c3d").n_frames == 65_535
 
 
-def test_other_writers_65535_with_more_frames_in_the_data(tmp_path):
+@pytest.mark.parametrize("n", [70_000, 70_001])   # padded with 512 (a whole block) and 480 zero bytes
+def test_other_writers_65535_with_more_frames_in_the_data(tmp_path, n):
     """A file as ezc3d writes it alone (no TRIAL, no LONG_FRAMES; header and POINT:FRAMES at 65535):
     the whole frames of the data section are read, and the block padding is not taken for frames."""
     ezc3d = pytest.importorskip("ezc3d")
-    n = 70_001                                      # 70_001 * 32 bytes: 480 bytes of padding after
     i = np.arange(n, dtype=float)
     c = ezc3d.c3d()
     c["parameters"]["POINT"]["RATE"]["value"] = [100.0]
@@ -113,7 +113,7 @@ def test_other_writers_65535_with_more_frames_in_the_data(tmp_path):
     c["data"]["points"] = pts
     p = tmp_path / "foreign.c3d"
     c.write(str(p))
-    assert (p.stat().st_size - 3 * 512) % 512 == 0 and (n * 32) % 512 != 0
+    assert p.stat().st_size - 3 * 512 > n * 32
     assert not any(g == "TRIAL" or k == "LONG_FRAMES" for g, k in _params(p))
     xyz, _, _, _, _ = read_c3d_builtin(p)
     assert xyz.shape[0] == n
@@ -135,3 +135,53 @@ def test_a_count_past_the_end_of_the_file_is_a_one_line_error(tmp_path):
     with pytest.raises(skelfix.FileFormatError, match="truncated") as e:
         skelfix.read(short)
     assert "\n" not in str(e.value) and "70000" in str(e.value)
+
+
+def test_trial_words_combined_with_65535_are_read_when_the_file_says_so(tmp_path):
+    """A writer that combined the TRIAL words as lsb + 65535 * msb (the standard's text has that
+    slip): the 65536 reading runs past the file, the 65535 one fits the data section exactly."""
+    from skelfix.io.c3d import _value_offsets
+
+    m = _take(70_000)
+    p = tmp_path / "long.c3d"
+    skelfix.write(m, p)
+    raw = bytearray(p.read_bytes())
+    at = _value_offsets(bytes(raw[:3 * 512]))[("TRIAL", "ACTUAL_END_FIELD")]
+    assert struct.unpack("<HH", raw[at:at + 4]) == (70_000 - 65_536, 1)
+    raw[at:at + 2] = struct.pack("<H", 70_000 - 65_535)             # 4465 + 65535 * 1
+    q = tmp_path / "slip.c3d"
+    q.write_bytes(bytes(raw))
+    back = skelfix.read(q)
+    assert back.n_frames == 70_000
+    np.testing.assert_allclose(back.positions, m.positions, atol=1e-4, equal_nan=True)
+
+
+def test_frame_count_sources():
+    """The count the reader takes, on parameter sets written by hand (no file needed)."""
+    from skelfix.io.c3d import _frame_count
+
+    class P:
+        def __init__(self, **v):
+            self.values = {tuple(k.split("__")): np.asarray(x) for k, x in v.items()}
+
+        def get(self, g, k, default=None):
+            return self.values.get((g, k), default)
+
+    per, off = 32, 1024
+    raw = bytes(off) + b"\x01" * (per * 80_000)
+    full = {"first": 1, "last": 65_535}
+    i16 = np.array([-1], dtype=np.int64)              # int16 0xFFFF, as read
+    # a floating POINT:FRAMES counts on its own
+    assert _frame_count({**full, "params": P(POINT__FRAMES=np.array([75_000.0]))}, raw, off, per) == \
+        (75_000, "POINT:FRAMES")
+    # LONG_FRAMES before the data section; a count past the file is kept (the caller says truncated)
+    assert _frame_count({**full, "params": P(POINT__FRAMES=i16, POINT__LONG_FRAMES=np.array([70_000.0]))},
+                        raw, off, per) == (70_000, "POINT:LONG_FRAMES")
+    assert _frame_count({**full, "params": P(POINT__FRAMES=i16, POINT__LONG_FRAMES=np.array([90_000.0]))},
+                        raw, off, per)[0] == 90_000
+    # without those, the data section; with a header below 65535, the header alone
+    assert _frame_count({**full, "params": P(POINT__FRAMES=i16)}, raw, off, per) == (80_000, "data section")
+    padded = bytes(off) + b"\x01" * (per * 70_001) + bytes(480)   # zeros to the block end: not frames
+    assert _frame_count({**full, "params": P(POINT__FRAMES=i16)}, padded, off, per) == (70_001, "data section")
+    assert _frame_count({"first": 1, "last": 500, "params": P(POINT__FRAMES=np.array([500]))}, raw, off, per) \
+        == (500, "header")

@@ -320,9 +320,9 @@ def _frame_count(L: dict[str, Any], raw: bytes, off: int, per_frame: int) -> tup
         return big[0]                                                 # more than the file: truncated
     rot = _first(prm.get("ROTATION", "USED"), 0)
     if has > max(n, pf_n or 0) and not rot:
-        # the data section holds more whole frames than 65535; the zeros that pad its last block
-        # to 512 bytes are not frames
-        pad_from = max(0, (len(raw) - off - 511 + per_frame - 1) // per_frame)
+        # the data section holds more whole frames than 65535; the zeros that pad the data to the
+        # next block (1 to 512 bytes, as ezc3d writes them) are not frames
+        pad_from = max(0, (len(raw) - off - 512 + per_frame - 1) // per_frame)
         end = has
         while end > max(pad_from, n) and not any(raw[off + (end - 1) * per_frame:off + end * per_frame]):
             end -= 1
@@ -412,13 +412,29 @@ def _unique(labels: Sequence[str]) -> list[str]:
     return out
 
 
+def _read_ezc3d(ez: Any, p: Path) -> tuple[NDArray[np.float64], NDArray[np.float64], list[str], float, str]:
+    """The point data as ezc3d reads them, in the layout of :func:`read_c3d_builtin`."""
+    c = ez.c3d(str(p), ignore_bad_formatting=True)
+    pts = np.asarray(c["data"]["points"], dtype=np.float64)  # (4, n_points, n_frames)
+    xyz = np.transpose(pts[:3], (2, 1, 0))
+    res = np.asarray(c["data"]["meta_points"]["residuals"], dtype=np.float64)[0].T
+    prm = c["parameters"]["POINT"]
+    labels = list(prm["LABELS"]["value"])
+    rate = float(np.asarray(prm["RATE"]["value"]).reshape(-1)[0]) if "RATE" in prm else \
+        float(c["header"]["points"]["frame_rate"])
+    u = prm.get("UNITS", {}).get("value", ["mm"])
+    units = (u[0] if u else "mm").strip("\x00 ").lower() or "mm"
+    labels = (labels + [f"POINT{i + 1}" for i in range(len(labels), xyz.shape[1])])[:xyz.shape[1]]
+    return xyz, res, labels, rate, units
+
+
 def read_c3d(path: str | Path, /, *, fps: float | None = None) -> Motion:
     """Read the 3-D points of a C3D file as a marker Motion (metres, NaN where invalid).
 
     The frame count is the header's, or (when it or POINT:FRAMES says 65535) the one in the long-take
     parameters or the data section (see :func:`read_c3d_builtin`). ezc3d reads only the header's
-    16-bit range (a known ezc3d limit): when it returns fewer frames than the file holds, the built-in
-    reader's points are used, with ``meta['c3d_reader'] = "skelfix"`` and the reason in ``meta['c3d_note']``.
+    16-bit range (a known ezc3d limit, 1.7.2): a file that holds more frames is read by the built-in
+    reader, with ``meta['c3d_reader'] = "skelfix"`` and the reason in ``meta['c3d_note']``.
 
     Parameters
     ----------
@@ -432,37 +448,27 @@ def read_c3d(path: str | Path, /, *, fps: float | None = None) -> Motion:
     p = Path(path)
     ez = _ezc3d()
     raw = p.read_bytes()
-    sk_prm = _layout(p, raw)["params"]  # clear errors for non-C3D / truncated headers before ezc3d sees it
+    lay = _layout(p, raw)  # clear errors for non-C3D / truncated headers before ezc3d sees it
+    sk_prm = lay["params"]
     native_ok = check_parameter_section(p, raw)  # a damaged section would crash ezc3d: refuse it here
     # every frame the header promises must be in the file (ezc3d pads a truncated file silently and
     # allocates what damaged counts declare): the built-in reader checks the counts against the size
     builtin = read_c3d_builtin(p)
     note = None
-    try:
-        if not native_ok:
-            raise ValueError("a parameter of a type ezc3d does not know")
-        c = ez.c3d(str(p), ignore_bad_formatting=True)
-        pts = np.asarray(c["data"]["points"], dtype=np.float64)  # (4, n_points, n_frames)
-        xyz = np.transpose(pts[:3], (2, 1, 0))
-        res = np.asarray(c["data"]["meta_points"]["residuals"], dtype=np.float64)[0].T
-        prm = c["parameters"]["POINT"]
-        labels = list(prm["LABELS"]["value"])
-        rate = float(np.asarray(prm["RATE"]["value"]).reshape(-1)[0]) if "RATE" in prm else \
-            float(c["header"]["points"]["frame_rate"])
-        u = prm.get("UNITS", {}).get("value", ["mm"])
-        units = (u[0] if u else "mm").strip("\x00 ").lower() or "mm"
-        labels = (labels + [f"POINT{i + 1}" for i in range(len(labels), xyz.shape[1])])[:xyz.shape[1]]
-        reader = "ezc3d"
-        if xyz.shape[0] < builtin[0].shape[0]:
-            # ezc3d counts frames from the 16-bit header only: a longer take is read in full here
-            note = (f"ezc3d read {xyz.shape[0]} of the {builtin[0].shape[0]} frames (it stops at the "
-                    "header's 16-bit range, 65535): the built-in reader read them all")
-            xyz, res, labels, rate, units = builtin
-            reader = "skelfix"
-    except (OSError, ValueError, RuntimeError, IndexError, KeyError) as e:
-        note = f"ezc3d refused the file: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
-        xyz, res, labels, rate, units = builtin
-        reader = "skelfix"
+    got, reader = builtin, "skelfix"
+    header_n = lay["last"] - lay["first"] + 1
+    if not native_ok:
+        note = "ezc3d refused the file: a parameter of a type ezc3d does not know"
+    elif builtin[0].shape[0] > header_n:
+        # ezc3d counts frames by the header's 16-bit range only: it would read the first ones
+        note = (f"ezc3d reads the header's 16-bit frame range only ({header_n} frames, at most 65535) "
+                f"of the {builtin[0].shape[0]} the file holds: the built-in reader read them all")
+    else:
+        try:
+            got, reader = _read_ezc3d(ez, p), "ezc3d"
+        except (OSError, ValueError, RuntimeError, IndexError, KeyError) as e:
+            note = f"ezc3d refused the file: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
+    xyz, res, labels, rate, units = got
     scale = _UNIT.get(units, 0.001)
     pos = xyz * scale
     # the standard's invalid mark is a negative residual; a point at exactly (0, 0, 0) with a valid
