@@ -174,6 +174,9 @@ def test_frame_count_sources():
     # a floating POINT:FRAMES counts on its own
     assert _frame_count({**full, "params": P(POINT__FRAMES=np.array([75_000.0]))}, raw, off, per) == \
         (75_000, "POINT:FRAMES")
+    # a float POINT:FRAMES that is not a number is no count (the header's is used)
+    assert _frame_count({"first": 1, "last": 500, "params": P(POINT__FRAMES=np.array([np.nan]))}, raw, off, per) \
+        == (500, "header")
     # LONG_FRAMES before the data section; a count past the file is kept (the caller says truncated)
     assert _frame_count({**full, "params": P(POINT__FRAMES=i16, POINT__LONG_FRAMES=np.array([70_000.0]))},
                         raw, off, per) == (70_000, "POINT:LONG_FRAMES")

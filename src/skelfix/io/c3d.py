@@ -291,7 +291,7 @@ def _frame_count(L: dict[str, Any], raw: bytes, off: int, per_frame: int) -> tup
     n = L["last"] - L["first"] + 1
     pf = prm.get("POINT", "FRAMES")
     pf_n = None
-    if isinstance(pf, np.ndarray) and pf.size:
+    if isinstance(pf, np.ndarray) and pf.size and np.isfinite(pf.reshape(-1)[0]):
         v = pf.reshape(-1)[0]
         pf_n = int(v) & 0xFFFF if pf.dtype.kind == "i" else int(v)   # int16 is read unsigned
     if pf_n is not None and pf_n > 0xFFFF:
