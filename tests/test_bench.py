@@ -136,6 +136,23 @@ def test_masks_roundtrip_and_rerun_scores_identical(tmp_path):
     assert [r["med_mm"] for r in r1] == [r["med_mm"] for r in r2]
 
 
+def test_saved_masks_filtered_by_the_settings_given(tmp_path):
+    m = _synthetic(n=400, lost_share=0.3)
+    seq = from_motion(m, id="s")
+    f = tmp_path / "masks.json"
+    r1 = run_benchmark(sequences=[seq], methods=["linear"], gap_frames=(3, 6),
+                       patterns=("joint", "side"), modes=("two-sided",), reps=3, seed=5, save_masks=f)
+    r2 = run_benchmark(sequences=[seq], methods=["linear"], masks=f, modes=("two-sided",),
+                       gap_frames=(6,), patterns=("side",), reps=2)
+    kept = [(c.start, c.mask.tobytes()) for c in r1.cases
+            if c.gap_frames == 6 and c.pattern == "side" and c.rep < 2]
+    assert kept and [(c.start, c.mask.tobytes()) for c in r2.cases] == kept
+    assert {(r["pattern"], r["gap_frames"]) for r in r2} == {("side", 6)}
+    with pytest.raises(ParameterError, match="no saved case"):
+        run_benchmark(sequences=[seq], methods=["linear"], masks=f, modes=("two-sided",),
+                      gap_frames=(60,))
+
+
 @pytest.mark.parametrize(("content", "match"), [
     ("{", "not valid JSON"),
     ('{"format": "other"}', "not a skelfix bench mask file"),

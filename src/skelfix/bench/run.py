@@ -174,7 +174,9 @@ def run_benchmark(
     seed
         Placement seed.
     masks
-        Load the gap cases from this file (written by ``save_masks``) instead of simulating them.
+        Load the gap cases from this file (written by ``save_masks``) instead of simulating them;
+        ``gap_frames``, ``patterns`` and ``reps``, when given, then keep only the saved cases of
+        those lengths, patterns and repetitions (``rep < reps``), and ``groups`` those groups.
     save_masks
         Write the cases used to this file.
     quick
@@ -224,6 +226,8 @@ def run_benchmark(
         Bad settings, or causal mode asked for when :mod:`skelfix.stream` is missing.
     """
     q = QUICK if quick else DEFAULTS
+    # with saved masks, the settings the caller gave select among the saved cases
+    pick_gaps, pick_patterns, pick_reps = gap_frames is not None, patterns is not None, reps is not None
     gap_frames = tuple(gap_frames if gap_frames is not None else q.get("gap_frames", GAP_FRAMES))
     patterns = tuple(patterns if patterns is not None else q.get("patterns", PATTERNS))
     reps = int(reps if reps is not None else q["reps"])
@@ -292,7 +296,12 @@ def run_benchmark(
 
     if masks is not None:
         cases = [c for c in load_cases(masks, joints={s.id: list(s.truth.joints) for s in all_seqs})
-                 if c.sequence in by_id]
+                 if c.sequence in by_id and (not pick_gaps or c.gap_frames in gap_frames)
+                 and (not pick_patterns or c.pattern in patterns) and (not pick_reps or c.rep < reps)]
+        if not cases:
+            raise ParameterError(f"bench: no saved case in {masks} matches the groups, patterns, gap "
+                                 "lengths and repetitions asked for; widen them or drop them to score "
+                                 "every saved case.")
     else:
         templates = real_templates({s.id: (~s.lost, s.truth.skeleton) for s in all_seqs
                                     if s.lost is not None}) if "real" in patterns else []

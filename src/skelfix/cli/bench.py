@@ -66,7 +66,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "earlier constraint stage, for comparison)")
     p.add_argument("--quick", action="store_true", help="small subset for CI (under a minute)")
     p.add_argument("--save-masks", metavar="FILE", help="write the gap cases to FILE")
-    p.add_argument("--masks", metavar="FILE", help="score the gap cases saved in FILE")
+    p.add_argument("--masks", metavar="FILE", help="score the gap cases saved in FILE (--gaps, "
+                   "--patterns, --reps and --groups, when given, keep only those saved cases)")
     p.add_argument("--json", metavar="OUT", help="write the records and meta as JSON")
     p.add_argument("--markdown", metavar="OUT", help="write the tables as markdown")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
