@@ -57,14 +57,12 @@ def test_the_non_probe_gaps_follow_a_pose_space_candidate_that_wins_the_class():
     probe = probe_gaps(cls, np.ones(len(SPANS), dtype=bool), avg.probe)
     assert 0 < probe.sum() < len(SPANS)                      # ... scored on 8 probes of 28 gaps
     got = avg.fill_array(pos.copy(), t, fillable=fill, skeleton=sk)
-    # pca alone, blended onto pchip (the edge-continuous candidate) at each gap's first and last
-    # frame, as average blends a candidate that does not meet the edges
+    # pca, nearly alone: the edge blend shifts it toward pchip (the edge-continuous candidate) only
+    # by pchip's few per cent of the weight (avg-edge; it was shifted all the way before)
     off, dev = [], []
     for j, a, b in SPANS:
-        u = np.linspace(0.0, 1.0, b - a)[:, None]
         d = est["pchip"][a:b, j] - est["pca"][a:b, j]
-        ref = est["pca"][a:b, j] + (1 - u) * d[0] + u * d[-1]
-        off.append(np.linalg.norm(got[a:b, j] - ref, axis=1).mean())
+        off.append(np.linalg.norm(got[a:b, j] - est["pca"][a:b, j], axis=1).mean())
         dev.append(np.linalg.norm(d, axis=1).mean())
     off_, dev_ = np.array(off), np.array(dev)
     err = _per_gap(got, truth)

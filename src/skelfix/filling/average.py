@@ -23,8 +23,10 @@ score is relative to the best of all candidates (:func:`gap_log_scores`). With o
 (a bench case) this is the per-gap rule ``(best error / error) ** power`` of the first version.
 Candidates that do not meet the observed samples at the gap's edges (``pca``, or a name this
 module does not know) are blended into the observed data: the combination is shifted, linearly
-faded across the gap, to meet the edge-continuous candidates' own combination at the first and
-last gap frame.
+faded across the gap, toward the edge-continuous candidates' own combination at the first and
+last gap frame, by those candidates' share of the gap's weight (a combination that is mostly
+``pca`` keeps ``pca``'s shape; one that is all edge-continuous meets them; the first version
+shifted all the way, pinning a ``pca`` fill with 97 % of the weight onto candidates with 3 %).
 
 Cost: the local candidates (``dsra``, the interpolants) are scored on every gap's own pseudo-gaps in
 one call each; every other candidate only on the class probes (so its scoring cost is bounded per
@@ -722,7 +724,8 @@ def _blend(w: NDArray[np.float64], done: NDArray[np.bool_], est: NDArray[np.floa
            g_id: NDArray[np.int64], matched: NDArray[np.bool_]) -> NDArray[np.float64]:
     """The weighted combination of the candidates' estimates ``est`` ``(n_candidates, samples, 3)``
     of the flat gap samples (``g_rows``, gap ``g_id`` of frames ``g_a .. g_b-1``), blended onto the
-    edge-continuous candidates' own combination at each gap's first and last frame."""
+    edge-continuous candidates' own combination at each gap's first and last frame, by their
+    share of the gap's weight (the shift is 0 where they have none, full where they have all)."""
     comb = np.zeros((g_rows.size, 3))
     for k in np.flatnonzero((w > 0).any(axis=0)).tolist():
         wk = w[g_id, k]
@@ -730,7 +733,7 @@ def _blend(w: NDArray[np.float64], done: NDArray[np.bool_], est: NDArray[np.floa
         comb[use] += wk[use, None] * est[k][use]
     edge = done & (w[:, ~matched] > 0).any(axis=1) & (w[:, matched] > 0).any(axis=1)
     if edge.any():
-        # the combination shifted, faded linearly across the gap, onto the edge-continuous
+        # the combination shifted, faded linearly across the gap, toward the edge-continuous
         # candidates' own combination at the gap's first and last frame
         wm = np.where(matched[None, :], w, 0.0)
         wm /= np.where(wm.sum(axis=1, keepdims=True) > 0, wm.sum(axis=1, keepdims=True), 1.0)
@@ -743,8 +746,11 @@ def _blend(w: NDArray[np.float64], done: NDArray[np.bool_], est: NDArray[np.floa
         last = first + (g_b - g_a) - 1
         m_ = (g_b - g_a)[g_id]
         u = np.where(m_ > 1, (g_rows - g_a[g_id]) / np.maximum(m_ - 1, 1), 0.0)[:, None]
-        d0 = (ref[first] - comb[first])[g_id]
-        d1 = (ref[last] - comb[last])[g_id]
+        # shifted by the edge-continuous candidates' share of the weight only: a combination
+        # dominated by a pose-space candidate keeps its shape (the reference is an estimate too)
+        share = np.where(matched[None, :], w, 0.0).sum(axis=1)[g_id, None]
+        d0 = share * (ref[first] - comb[first])[g_id]
+        d1 = share * (ref[last] - comb[last])[g_id]
         on = edge[g_id]
         comb[on] += ((1 - u) * d0 + u * d1)[on]
     return comb
