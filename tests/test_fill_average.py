@@ -179,8 +179,9 @@ def test_probe_gaps_stop_a_loser_on_the_joints_later_gaps(monkeypatch):
 
 def test_a_candidate_that_misses_the_edges_is_blended_into_them(monkeypatch):
     # "pca" (not edge-matched) is off by 1 cm everywhere; "linear" (edge-matched) is exact at the
-    # edges and off by up to 2 cm inside: both get weight; the blend meets linear at the gap's
-    # first and last frame and keeps pca's share inside
+    # edges and off by up to 2 cm inside: both get weight; the blend shifts the combination toward
+    # linear at the gap's first and last frame by linear's share s of the weight (avg-edge), so the
+    # ends lie between linear's and pca's, (1 - s)^2 of the way to pca, and pca's share pulls inside
     sk, t, truth = _rigid_body()
     pos, fill = _gappy(truth, [(7, 60, 80)])
 
@@ -196,7 +197,10 @@ def test_a_candidate_that_misses_the_edges_is_blended_into_them(monkeypatch):
     avg = get_method("average", candidates=("linear", "pca"), power=1.0, prune=1e6)
     got = avg.fill_array(pos.copy(), t, fillable=fill, skeleton=sk)[60:80, 7]
     lin = fake(avg, "linear", pos, t, fill, sk)[60:80, 7]
-    np.testing.assert_allclose(got[[0, -1]], lin[[0, -1]], atol=1e-12)
+    pca = fake(avg, "pca", pos, t, fill, sk)[60:80, 7]
+    f = [float(np.dot(got[i] - lin[i], pca[i] - lin[i]) / np.dot(pca[i] - lin[i], pca[i] - lin[i])) for i in (0, -1)]
+    np.testing.assert_allclose(np.cross(got[[0, -1]] - lin[[0, -1]], pca[[0, -1]] - lin[[0, -1]]), 0.0, atol=1e-12)
+    assert 0.01 < f[0] < 0.99 and abs(f[0] - f[1]) < 1e-9
     off = np.linalg.norm(got - truth[60:80, 7], axis=1)
     assert 0.002 < off[10] < np.linalg.norm(lin[10] - truth[70, 7])   # pca's share pulls it in
 
