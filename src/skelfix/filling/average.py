@@ -256,20 +256,27 @@ def _pool_logs(own: NDArray[np.float64], cls_log: NDArray[np.float64], n_own: ND
     return np.where(tot > 0, v, np.nan)
 
 
+def _complete_sums(err: NDArray[np.float64], cls: NDArray[np.int64], sel: NDArray[np.bool_]
+                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
+    """The log ratios of ``err``, which selected rows score every candidate, and per class their
+    sum and count (the sums of :func:`class_scores` and of its leave-one-out form)."""
+    lr = _log_ratios(err)
+    ncls = int(cls.max()) + 1 if cls.size else 0
+    ok = sel & np.isfinite(lr).all(axis=1)
+    tot = np.zeros((ncls, err.shape[1]))
+    cnt = np.zeros(ncls)
+    np.add.at(tot, cls[ok], lr[ok])
+    np.add.at(cnt, cls[ok], 1.0)
+    return lr, ok, tot, cnt
+
+
 def class_scores(err: NDArray[np.float64], cls: NDArray[np.int64], sel: NDArray[np.bool_],
                  /) -> NDArray[np.float64]:
     """``(n_classes, n_candidates)``: per class the geometric mean, over its ``sel`` gaps, of each
     candidate's pseudo-gap error relative to the best candidate of that gap (1 = best on every
     gap); NaN for a class without a scored gap. Scale-free, so a gap of fast motion does not
     outweigh the others."""
-    lr = _log_ratios(err)
-    nc = err.shape[1]
-    ncls = int(cls.max()) + 1 if cls.size else 0
-    ok = sel & np.isfinite(lr).all(axis=1)
-    tot = np.zeros((ncls, nc))
-    cnt = np.zeros(ncls)
-    np.add.at(tot, cls[ok], lr[ok])
-    np.add.at(cnt, cls[ok], 1.0)
+    lr, ok, tot, cnt = _complete_sums(err, cls, sel)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(cnt[:, None] > 0, np.exp(tot / np.maximum(cnt, 1.0)[:, None]), np.nan)
 
@@ -760,14 +767,7 @@ def _class_scores_loo(err: NDArray[np.float64], e_loo: NDArray[np.float64], cls:
                       sel: NDArray[np.bool_], owner: NDArray[np.int64]) -> NDArray[np.float64]:
     """:func:`class_scores` of the class of each row's gap ``owner`` with that gap's row of ``err``
     replaced by the row's ``e_loo`` (the evidence left when one pseudo-gap is left out)."""
-    lr = _log_ratios(err)
-    nc = err.shape[1]
-    ncls = int(cls.max()) + 1 if cls.size else 0
-    ok = sel & np.isfinite(lr).all(axis=1)
-    tot = np.zeros((ncls, nc))
-    cnt = np.zeros(ncls)
-    np.add.at(tot, cls[ok], lr[ok])
-    np.add.at(cnt, cls[ok], 1.0)
+    lr, ok, tot, cnt = _complete_sums(err, cls, sel)
     lr1 = _log_ratios(e_loo)
     ok1 = sel[owner] & np.isfinite(lr1).all(axis=1)
     c = cls[owner]
