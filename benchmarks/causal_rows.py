@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from skelfix import Motion
 from skelfix.bench.data import load
 from skelfix.bench.gaps import load_cases
 from skelfix.bench.metrics import score_gap
+from skelfix.bench.run import case_window
 from skelfix.calibrate import bone_lengths
 from skelfix.filling import fill
 from skelfix.stream import run_causal
@@ -57,15 +57,7 @@ def main() -> None:
             if c.sequence not in by_id:
                 continue
             s = by_id[c.sequence]
-            n = s.truth.n_frames
-            w = int(round(2.0 * s.fps))
-            a, b = max(0, c.start - w), min(n, c.stop + w)
-            truth = s.truth.positions[a:b]
-            deleted = c.deleted(b - a, offset=a)
-            inp = np.array(truth, copy=True)
-            inp[deleted] = np.nan
-            m_in = Motion(positions=inp, time=s.truth.time[a:b], skeleton=s.truth.skeleton,
-                          meta=s.truth.meta)
+            _, truth, deleted, m_in = case_window(s, c, 2.0)
             two = fill(m_in, method=args.method, max_gap_s=None)
             live = run_causal(m_in, lookahead=args.lookahead, method=args.method, max_gap_s=None,
                               **opts)

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import __version__
 from .._errors import ParameterError, SkelfixError, check_param
@@ -356,6 +357,21 @@ def run_benchmark(
 _Key = tuple[str, str, str, int, str]
 
 
+def case_window(seq: Sequence, case: GapCase, context_s: float
+                ) -> tuple[int, NDArray[np.float64], NDArray[np.bool_], Motion]:
+    """The window a method fills for ``case``: ``context_s`` seconds of ``seq`` on each side of the
+    gap. Returns its first frame, the truth there, the deleted samples and the Motion to fill."""
+    n = seq.truth.n_frames
+    w = int(round(context_s * seq.fps))
+    a, b = max(0, case.start - w), min(n, case.stop + w)
+    truth = seq.truth.positions[a:b]
+    deleted = case.deleted(b - a, offset=a)
+    inp = np.array(truth, copy=True)
+    inp[deleted] = np.nan
+    return a, truth, deleted, Motion(positions=inp, time=seq.truth.time[a:b],
+                                     skeleton=seq.truth.skeleton, meta=seq.truth.meta)
+
+
 def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMethod],
           modes: Seq[str], context_s: float, detectors: Mapping[str, Any], stream_run: Any,
           lengths: Mapping[str, Any], causal: set[str], lookahead: int, progress: Progress | None,
@@ -368,15 +384,7 @@ def _loop(cases: Seq[GapCase], by_id: Mapping[str, Sequence], meths: Seq[FillMet
     done = 0
     for c in cases:
         s = by_id[c.sequence]
-        n = s.truth.n_frames
-        w = int(round(context_s * s.fps))
-        a, b = max(0, c.start - w), min(n, c.stop + w)
-        truth = s.truth.positions[a:b]
-        deleted = c.deleted(b - a, offset=a)
-        inp = np.array(truth, copy=True)
-        inp[deleted] = np.nan
-        m_in = Motion(positions=inp, time=s.truth.time[a:b], skeleton=s.truth.skeleton,
-                      meta=s.truth.meta)
+        a, truth, deleted, m_in = case_window(s, c, context_s)
         gap_sl = slice(c.start - a, c.stop - a)
         base_counts: dict[str, int | None] = {}
         for k, det in detectors.items():
