@@ -40,13 +40,21 @@ SQUAT = ("azure_kinect", "sevivi", "squatting.csv.gz")
 #: code before the issue-12 memory work (main at 46292af, issue 10's kept samples constrained and
 #: its expected error included) and unchanged by it (the same digests from the merged code);
 #: regenerated for issue 10's chain solve of the constraint (branch chain), which changes the
-#: constrained values on purpose
-DIGESTS = {"r.json": "05b0d7af2d4c476c", "r.csv": "23022f4bc8a9df0d", "r.bvh": "deca3fd4ac9ec576",
-           "rep.json": "ca1a6e8bdf9d77d1"}
+#: constrained values on purpose; the two JSON digests made again when ``_norm`` began to round floats
+#: to 1e-9 (the CSV and BVH digests, which were the same on both machines, unchanged)
+DIGESTS = {"r.json": "4aaab6b49b0c2492", "r.csv": "23022f4bc8a9df0d", "r.bvh": "deca3fd4ac9ec576",
+           "rep.json": "e928de1fa9e26fe6"}
 
 
 def _norm(obj: object) -> object:
-    """A report or skelfix JSON without what depends on the machine or the hour (paths, times)."""
+    """A report or skelfix JSON without what depends on the machine or the hour (paths, times).
+
+    Floats are rounded to 1e-9 (a nanometre of position, the precision of the CSV output): the JSON
+    holds every float's shortest repr, and numpy's vectorised maths (exp, log, power, reductions)
+    differs in the last bits between CPUs, which changed the digest from one machine to another.
+    """
+    if isinstance(obj, float):
+        return round(obj, 9)
     if isinstance(obj, dict):
         return {k: _norm(v) for k, v in obj.items()
                 if k not in ("at", "source", "input", "output", "skelfix_version", "source_original")}

@@ -165,7 +165,8 @@ class _Spans:
         n, nj = self.pos.shape[:2]
         fin = np.isfinite(self.pos[..., 0])
         # (memory: int32 counts on a long take)
-        self.csum = np.zeros((n + 1, nj), dtype=np.int32 if n < 2**31 - 1 else np.int64)
+        self.csum: NDArray[np.signedinteger[Any]] = np.zeros(
+            (n + 1, nj), dtype=np.int32 if n < 2**31 - 1 else np.int64)
         np.cumsum(fin, axis=0, out=self.csum[1:])
         self.adj: list[list[int]] = [[] for _ in range(nj)]
         for c, p in enumerate(parents):
