@@ -44,6 +44,27 @@ def _n_components(sv: NDArray[np.float64], share: float) -> int:
     return int(np.searchsorted(c, share * c[-1]) + 1)
 
 
+def _mean_distances(x: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.float64]:
+    """``(nj, nj)``: the mean distance from each joint of ``rows`` to every joint over the frames
+    where both are known (NaN without any; the other rows NaN); ``x`` ``(n, nj, 3)``.
+
+    One row at a time and one coordinate at a time: the same operations, in the same order, as
+    ``np.linalg.norm(x[:, :, None] - x[:, None, :], axis=3)`` averaged over the frames (the same
+    values), without its ``(n, nj, nj, 3)`` temporaries (1.3 GB for 10 minutes of 32 joints) and its
+    reduction over an axis of 3, which made it most of the cost of ``pca`` on a long take.
+    """
+    nj = x.shape[1]
+    dist = np.full((nj, nj), np.nan)
+    xc = [np.ascontiguousarray(x[..., c]) for c in range(3)]
+    for i in rows.tolist():
+        d0, d1, d2 = (xc[c][:, i:i + 1] - xc[c] for c in range(3))
+        diff = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        ok = np.isfinite(diff)
+        cnt = ok.sum(axis=0)
+        dist[i] = np.where(cnt > 0, np.where(ok, diff, 0.0).sum(axis=0) / np.maximum(cnt, 1), np.nan)
+    return dist
+
+
 @register
 @dataclass(frozen=True, kw_only=True)
 class PCA(FillMethod):
@@ -99,12 +120,9 @@ class PCA(FillMethod):
             return out
         mean_traj = positions[:, complete].mean(axis=1)  # (n, 3)
         x = positions - mean_traj[:, None]
-        # mean distance between joints over the frames where both are known
-        diff = np.linalg.norm(x[:, :, None] - x[:, None, :], axis=3)
-        ok = np.isfinite(diff)
-        cnt = ok.sum(axis=0)
-        dist = np.where(cnt > 0, np.where(ok, diff, 0.0).sum(axis=0) / np.maximum(cnt, 1), np.nan)
-        for i in np.flatnonzero(fillable.any(axis=0)):
+        todo = np.flatnonzero(fillable.any(axis=0))
+        dist = _mean_distances(x, todo)
+        for i in todo:
             di = np.nan_to_num(dist[i], nan=np.inf)
             finite = np.isfinite(di)
             thresh = self.distal_threshold * (di[finite & (np.arange(nj) != i)].mean()
