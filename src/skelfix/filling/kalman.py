@@ -60,22 +60,54 @@ def rts_smooth(F: NDArray[np.float64], Q: NDArray[np.float64], W: NDArray[np.flo
     ``obs[t]`` of ``yc[t] = W s_t[:k] + noise(r I)`` (``k`` = ``W``'s columns; a frame with none
     observed is a pure prediction); ``m``, ``P`` the first frame's prior. Shared by ``kalman`` and
     ``lds``.
+
+    The measurement update is :func:`_update`'s, with what does not change from frame to frame
+    computed once: the rows of ``W`` and their Gram matrix ``Wo^T Wo`` per distinct pattern of
+    observed coordinates (a gap hides the same joints for many frames), ``r I`` once (the same
+    operations as :func:`_update` on every frame, so the same result, at a fraction of the
+    per-frame overhead that made this loop most of the cost of ``kalman``).
     """
     n, d2 = yc.shape[0], F.shape[0]
+    k = W.shape[1]
+    obs = np.asarray(obs, dtype=bool)
     full: NDArray[np.bool_] = np.asarray(obs.all(axis=1), dtype=bool)
     none: NDArray[np.bool_] = np.asarray(~obs.any(axis=1), dtype=bool)
+    # each distinct pattern of a partly observed frame: its observed coordinates, W's rows, Gram
+    kind = np.where(full, -1, -2)            # -1 every coordinate observed, -2 none, else a pattern
+    part = np.flatnonzero(~full & ~none)
+    pat_cols: list[NDArray[np.intp]] = []
+    pat_W: list[NDArray[np.float64]] = []
+    pat_G: list[NDArray[np.float64]] = []
+    if part.size:
+        uniq, first, inv = np.unique(np.packbits(obs[part], axis=1), axis=0, return_index=True,
+                                     return_inverse=True)
+        kind[part] = inv.reshape(-1)
+        for u in range(uniq.shape[0]):
+            o = obs[part[first[u]]]
+            Wo = W[o]
+            pat_cols.append(np.flatnonzero(o))
+            pat_W.append(Wo)
+            pat_G.append(Wo.T @ Wo)
     G_full = W.T @ W
+    rI = r * np.eye(k)
     ms, Ps, mp, Pp = np.zeros((n, d2)), np.zeros((n, d2, d2)), np.zeros((n, d2)), np.zeros((n, d2, d2))
     FT = F.T
-    for t in range(n):
+    rhs = np.empty((k, 1 + d2))
+    for t, kd in enumerate(kind.tolist()):
         if t > 0:
             m, P = F @ m, F @ P @ FT + Q
         mp[t], Pp[t] = m, P
-        if full[t]:
-            m, P = _update(m, P, W, yc[t], r, G_full)
-        elif not none[t]:
-            o = obs[t]
-            m, P = _update(m, P, W[o], yc[t, o], r)
+        if kd != -2:
+            if kd == -1:
+                Wo, G, xo = W, G_full, yc[t]
+            else:
+                Wo, G, xo = pat_W[kd], pat_G[kd], yc[t, pat_cols[kd]]
+            # _update(m, P, Wo, xo, r, G), unrolled
+            Pk = P[:, :k]
+            rhs[:, 0] = Wo.T @ (xo - Wo @ m[:k])
+            rhs[:, 1:] = G @ P[:k, :]
+            sol = np.linalg.solve(rI + G @ P[:k, :k], rhs)
+            m, P = m + Pk @ sol[:, 0], P - Pk @ sol[:, 1:]
         ms[t], Ps[t] = m, P
     # RTS backward pass: the gains C_t = Ps_t F^T Pp_{t+1}^-1 do not depend on the smoothed
     # values, so they are solved in batches; only the means are carried back (the smoothed
@@ -169,11 +201,9 @@ class Kalman(FillMethod):
         tc = np.flatnonzero(complete)
         # process noise: white acceleration, variance from second differences of consecutive frames
         consec = (np.diff(tc) == 1)
-        acc = []
-        for a0 in range(len(tc) - 2):
-            if consec[a0] and consec[a0 + 1]:
-                acc.append(z[a0 + 2] - 2 * z[a0 + 1] + z[a0])
-        q = (np.var(np.array(acc), axis=0) / dt**4) if len(acc) > 2 else var[:k] / dt**2
+        a0 = np.flatnonzero(consec[:-1] & consec[1:])
+        acc = z[a0 + 2] - 2 * z[a0 + 1] + z[a0]
+        q = (np.var(acc, axis=0) / dt**4) if len(acc) > 2 else var[:k] / dt**2
         q = np.maximum(q, 1e-12)
         d2 = 2 * k
         F = np.eye(d2)
