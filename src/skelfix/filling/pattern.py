@@ -53,7 +53,9 @@ def rank_donors(positions: NDArray[np.float64], time: NDArray[np.float64], g: Ga
     known = ~np.isnan(positions[lo:hi, :, 0])   # the window only: a long take is not rescanned per gap
     tgt = positions[lo:hi, g.joint]
     ok_t = known[:, g.joint]
-    d = np.linalg.norm(positions[lo:hi][:, cand] - tgt[:, None], axis=2)
+    v = positions[lo:hi][:, cand] - tgt[:, None]
+    v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
+    d = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)   # np.linalg.norm(v, axis=2), without its slow reduction over 3
     ok = ok_t[:, None] & known[:, cand]
     cnt = ok.sum(axis=0)
     dd = np.where(ok, d, 0.0)
@@ -174,17 +176,31 @@ class Rigid(FillMethod):
                    fillable: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
         src = np.array(positions, copy=True)
         out = positions
+        # the donors of each gap, then one batched Kabsch over every gap frame of every gap (the
+        # same per-frame solve as one call per gap and edge, without its per-call overhead)
+        rows: list[NDArray[np.int64]] = []
+        sets: list[list[int]] = []
+        spans: list[Gap] = []
         for g in gaps(fillable):
-            a, b = g.start - 1, g.stop
-            donors = self.pick_donors(src, rank_donors(src, time, g, context_s=self.context_s), a)
+            donors = self.pick_donors(src, rank_donors(src, time, g, context_s=self.context_s), g.start - 1)
             if len(donors) < self.n_donors:
                 continue
-            cur = src[g.start:g.stop][:, donors]
-            est = []
-            for ref in (a, b):
-                base = np.broadcast_to(src[ref, donors], cur.shape)
-                r, t = kabsch(base, cur)
-                est.append((r @ src[ref, g.joint][:, None])[..., 0] + t)
-            w = ((time[g.start:g.stop] - time[a]) / (time[b] - time[a]))[:, None]
-            out[g.start:g.stop, g.joint] = (1 - w) * est[0] + w * est[1]
+            spans.append(g)
+            sets.append(donors)
+            rows.append(np.arange(g.start, g.stop))
+        if not spans:
+            return out
+        length = np.array([g.stop - g.start for g in spans])
+        f = np.concatenate(rows)                                  # every gap frame
+        dn = np.repeat(np.array(sets, dtype=np.int64), length, axis=0)   # its gap's donors
+        tj = np.repeat(np.array([g.joint for g in spans], dtype=np.int64), length)
+        ga = np.repeat(np.array([g.start - 1 for g in spans], dtype=np.int64), length)
+        gb = np.repeat(np.array([g.stop for g in spans], dtype=np.int64), length)
+        cur = src[f[:, None], dn]
+        est = []
+        for ref in (ga, gb):
+            r, t = kabsch(src[ref[:, None], dn], cur)
+            est.append((r @ src[ref, tj][:, :, None])[..., 0] + t)
+        w = ((time[f] - time[ga]) / (time[gb] - time[ga]))[:, None]
+        out[f, tj] = (1 - w) * est[0] + w * est[1]
         return out
