@@ -194,6 +194,28 @@ def test_pose_model_carries_a_lost_chain_with_a_rigidly_moving_body():
     assert pose[-10:].max() < 0.2 * mixed[-10:].max()
 
 
+@pytest.mark.parametrize("k", [0, 3])
+def test_extrapolated_chain_keeps_its_bone_lengths(k):
+    """The joints of a lost arm are estimated one by one; each is kept, from its parent as
+    repaired (the shoulder observed, the elbow and the rest extrapolated), within the lengths its
+    bone took in the buffered window: here every bone is rigid, so at exactly that length."""
+    truth = synthetic(150, seed=4)
+    m = cut(truth, [(j, 80, 110) for j in ARM])
+    par = np.array(SK.parents)[ARM]
+    n_ex = 30 - k                                       # frames before the ramp into the fill
+
+    def lengths(**kw):
+        out = run_causal(m, lookahead=k, method="linear", max_gap_s=2.0, **kw)
+        assert out.filled[80:110][:, ARM].all()
+        bone = np.linalg.norm(out.positions[:, ARM] - out.positions[:, par], axis=2)
+        return bone[80:80 + n_ex], bone[79]
+
+    kept, start = lengths()
+    np.testing.assert_allclose(kept, np.broadcast_to(start, kept.shape), rtol=0, atol=1e-9)
+    free, start = lengths(keep_lengths=False)
+    assert np.abs(free - start).max() > 1e-3             # without it the model's bones stretch
+
+
 def test_pose_model_falls_back_to_mixed_with_too_few_frames_to_learn_from():
     truth = synthetic(80, seed=7)
     m = cut(truth, [(7, 12, 40)])         # the gap starts 12 frames into the session (< 20)
@@ -365,6 +387,7 @@ def test_run_causal_keeps_frames_and_records_history():
     ({"model": "kalman"}, "'model' parameter of Compensator must be 'bone', 'position', 'mixed', 'prior'"),
     ({"fit_frames": 1}, "'fit_frames' parameter"),
     ({"handover_s": 0}, "'handover_s' parameter"),
+    ({"keep_lengths": 1}, "'keep_lengths' parameter of Compensator must be a bool"),
     ({"method": "nope"}, "'method' parameter of fill must be one of"),
     ({"method": "linear", "bogus": 1}, "has no parameter"),
 ])

@@ -199,6 +199,8 @@ class _Body:
         self.ex_vel = np.zeros((j, 3))              # angular (rad/s) or linear (m/s) velocity
         self.ex_acc = np.zeros((j, 3))
         self.ex_len = np.full(j, np.nan)
+        self.ex_llo = np.full(j, np.nan)            # range of the bone's length (keep_lengths)
+        self.ex_lhi = np.full(j, np.nan)
         self.ex_pbase = np.full((j, 3), np.nan)     # parent bone's unit direction at the start
         self.ex_qbase = np.full((j, 3), np.nan)     # position model (model="mixed")
         self.ex_qvel = np.zeros((j, 3))
@@ -317,6 +319,13 @@ class Compensator:
         stays still. ``"blend"``: also blends hold, velocity and pose by their back-tested
         inverse mean squared errors in the hand-over's first part. None: the plain hand-over.
         The back-test runs one frame after the gap starts (docs/streaming.md).
+    keep_lengths
+        Keep an extrapolated joint (and the extrapolation a ramp starts from) at a length from
+        its parent, as repaired in this frame, within the range its bone's length took in the
+        buffered window when the gap started (and its length in the last frame before it),
+        moving it along the bone where it is outside (True, the default): the joints of a lost
+        chain are estimated one by one, and without this a drifting estimate can carry a hand
+        away from the arm (docs/streaming.md). False: as the model gives it.
     relative
         Extrapolate a bone's motion relative to its parent bone (the parent bone's turn since the
         gap began, taken from the parent's repaired positions, is applied on top); False: in the
@@ -384,6 +393,7 @@ class Compensator:
         handover_s: float = 0.15,
         backtest: str | None = "shrink",
         relative: bool = False,
+        keep_lengths: bool = True,
         blend_frames: int = 3,
         leave_after_s: float = 0.5,
         bone_lengths: ArrayLike | None = None,
@@ -443,6 +453,8 @@ class Compensator:
         self.fit_frames = int(fit_frames)
         self.acceleration = bool(acceleration)
         self.relative = bool(relative)
+        check_param(fn, "keep_lengths", keep_lengths, isinstance(keep_lengths, bool), "a bool")
+        self.keep_lengths = keep_lengths
         self.model = model
         self._pose = model == "pose"
         self.backtest = backtest
@@ -773,6 +785,8 @@ class Compensator:
                     # possible): blend the offset out over the next observed frames
                     if self.blend_frames > 0 and s.ramp_first[j] < 0:
                         ex = self._extrapolate(s, j, t, pos)
+                        if ex is not None and self.keep_lengths:
+                            ex = self._at_length(s, j, ex, pos)
                         if ex is not None:
                             s.blend_delta[j] = ex - pos[j]
                             s.blend_left[j] = self.blend_frames
@@ -800,6 +814,8 @@ class Compensator:
             ex = self._extrapolate(s, j, t, pos)
             if ex is None:
                 continue
+            if self.keep_lengths:
+                ex = self._at_length(s, j, ex, pos)
             if f is not None and ret_in is not None and ret_in[j] > 0:
                 # ramp from the extrapolation into the fill, reaching the fill at the return
                 if s.ramp_first[j] < 0:
@@ -824,6 +840,23 @@ class Compensator:
                 self.stats["unrepaired"] += int(unrep.sum())
         return StreamFrame(body, e, t, pos, filled, extrap, conf, unrep)
 
+    def _at_length(self, s: _Body, j: int, ex: NDArray[np.float64],
+                   pos: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``ex`` moved along the bone from ``j``'s parent in ``pos`` (this frame, parents
+        already repaired) into the range of lengths the bone took in the buffered window when the
+        gap started (its length in the last emitted frame included); unchanged where it is in
+        that range or the parent or the range is unknown."""
+        p = int(self._parents[j])
+        if p < 0:
+            return ex
+        pp = pos[p]
+        d = ex - pp
+        n = math.sqrt(float(d @ d))
+        lo, hi = float(s.ex_llo[j]), float(s.ex_lhi[j])
+        if not (math.isfinite(lo) and math.isfinite(n)) or n < 1e-9 or lo <= n <= hi:
+            return ex
+        return pp + d * (min(max(n, lo), hi) / n)
+
     def _start_extrapolation(self, s: _Body, j: int, t: float, obs_e: NDArray[np.bool_], e: int,
                              last: int) -> bool:
         """Capture the dynamic model of joint ``j`` from the last emitted frames; False if impossible.
@@ -842,6 +875,20 @@ class Compensator:
             return False        # not known in the previous frame: nothing to continue from
         p = int(self._parents[j])
         s.ex_t0[j] = times[-1]
+        s.ex_llo[j] = s.ex_lhi[j] = np.nan
+        if p >= 0:
+            d0 = hist[-1] - s.out_pos[ring[-1], p]
+            l0 = math.sqrt(float(d0 @ d0))
+            s.ex_llo[j] = s.ex_lhi[j] = l0
+            # the range the bone's length took in the buffered window (the tracker's own
+            # variation of it), with its length in the last emitted frame
+            idx, _ = self._window(s, e, last)
+            both = s.obs[idx, j] & s.obs[idx, p]
+            if both.any():
+                dw = s.pos[idx[both], j] - s.pos[idx[both], p]
+                lw = np.sqrt(np.einsum("ij,ij->i", dw, dw))
+                s.ex_llo[j] = min(l0, float(lw.min()))
+                s.ex_lhi[j] = max(l0, float(lw.max()))
         s.ex_vel[j] = 0.0
         s.ex_acc[j] = 0.0
         if self._mixed:
