@@ -23,9 +23,11 @@ def _window(rng: np.random.Generator, w: int, nj: int) -> tuple[np.ndarray, np.n
     return pos, obs, t
 
 
+@pytest.mark.parametrize("few", [False, True])
 @pytest.mark.parametrize("kind", ["linear", "pchip"])
 @pytest.mark.parametrize("max_gap_s", [None, 0.1])
-def test_fill_row_equals_the_registered_fill_on_the_window(kind, max_gap_s):
+def test_fill_row_equals_the_registered_fill_on_the_window(kind, max_gap_s, few):
+    """``few``: asked for one to four joints at a time (pchip's Python-float path)."""
     rng = np.random.default_rng(5)
     meth = get_method(kind)
     n_checked = 0
@@ -34,7 +36,18 @@ def test_fill_row_equals_the_registered_fill_on_the_window(kind, max_gap_s):
         pos, obs, t = _window(rng, w, SK.n_joints)
         k = int(rng.integers(1, w - 1))
         cand = ~obs[k] & obs[:k].any(axis=0) & obs[k + 1:].any(axis=0)
-        got = fill_row(kind, pos, obs, t, k, np.flatnonzero(cand), max_gap_s)
+        js = np.flatnonzero(cand)
+        if few:
+            got = np.full((SK.n_joints, 3), np.nan)
+            c = 0
+            while c < js.size:
+                part = js[c:c + int(rng.integers(1, 5))]
+                c += part.size
+                row = fill_row(kind, pos, obs, t, k, part, max_gap_s)
+                assert np.isnan(np.delete(row, part, axis=0)).all()
+                got[part] = row[part]
+        else:
+            got = fill_row(kind, pos, obs, t, k, js, max_gap_s)
         fillable = fillable_mask(~obs, t, max_gap_s=max_gap_s)
         want = meth.fill_array(pos.copy(), t, fillable=fillable, skeleton=SK)[k]
         want = np.where(fillable[k][:, None], want, np.nan)

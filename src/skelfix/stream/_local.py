@@ -22,6 +22,10 @@ __all__ = ["LOCAL_METHODS", "fill_row"]
 #: the registered methods whose window fill :func:`fill_row` computes
 LOCAL_METHODS = frozenset({"linear", "pchip"})
 _TOL = 1e-9   # the gap rule's tolerance (skelfix.gap_rule)
+# up to this many joints the pchip row is computed in Python floats, joint by joint: the same
+# formulas in the same order (equal results), at about half the time of the array code for the
+# one to four joints of the usual live gap (each array operation has a fixed cost of microseconds)
+_SCALAR_MAX = 4
 
 
 def _edge(h0: NDArray[np.float64], h1: NDArray[np.float64], m0: NDArray[np.float64],
@@ -85,6 +89,8 @@ def fill_row(kind: str, pos: NDArray[np.float64], obs: NDArray[np.bool_], time: 
         joints, a, b, o = joints[ok], a[ok], b[ok], o[:, ok]
         if joints.size == 0:
             return out
+    if kind == "pchip" and joints.size <= _SCALAR_MAX:
+        return _pchip_scalar(out, pos, o, time, k, joints, a, b)
     ta, tb = time[a], time[b]
     xa, xb = pos[a, joints], pos[b, joints]
     s = time[k] - ta
@@ -119,4 +125,69 @@ def fill_row(kind: str, pos: NDArray[np.float64], obs: NDArray[np.bool_], time: 
     c0, c1 = t / hh, (m - da) / hh - t
     ss = s[:, None]
     out[joints] = ((c0 * ss + c1) * ss + da) * ss + xa
+    return out
+
+
+def _sign(x: float) -> float:
+    return 1.0 if x > 0 else -1.0 if x < 0 else 0.0
+
+
+def _edge_s(h0: float, h1: float, m0: float, m1: float) -> float:
+    """:func:`_edge` for one coordinate."""
+    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    s0 = _sign(m0)
+    if _sign(d) != s0:
+        return 0.0
+    if s0 != _sign(m1) and abs(d) > 3.0 * abs(m0):
+        return 3.0 * m0
+    return d
+
+
+def _inner_s(hl: float, hr: float, ml: float, mr: float) -> float:
+    """:func:`_inner` for one coordinate."""
+    if _sign(mr) != _sign(ml) or mr == 0 or ml == 0:
+        return 0.0
+    w1 = 2 * hr + hl
+    w2 = hr + 2 * hl
+    return 1.0 / ((w1 / ml + w2 / mr) / (w1 + w2))
+
+
+def _pchip_scalar(out: NDArray[np.float64], pos: NDArray[np.float64], o: NDArray[np.bool_],
+                  time: NDArray[np.float64], k: int, joints: NDArray[np.int64], a: NDArray[np.int64],
+                  b: NDArray[np.int64]) -> NDArray[np.float64]:
+    """The pchip row of :func:`fill_row` for a few joints, in Python floats."""
+    tk = float(time[k])
+    for c, (j, ia, ib) in enumerate(zip(joints.tolist(), a.tolist(), b.tolist(), strict=True)):
+        col = o[:, c]
+        before = np.flatnonzero(col[:ia])
+        after = np.flatnonzero(col[ib + 1:])
+        first, last = before.size == 0, after.size == 0
+        ta, tb = float(time[ia]), float(time[ib])
+        h = tb - ta
+        sk = tk - ta
+        xa, xb = pos[ia, j].tolist(), pos[ib, j].tolist()
+        if not first:
+            ia2 = int(before[-1])
+            ta2 = float(time[ia2])
+            hl = ta - ta2
+            xa2 = pos[ia2, j].tolist()
+        if not last:
+            ib2 = ib + 1 + int(after[0])
+            tb2 = float(time[ib2])
+            hr = tb2 - tb
+            xb2 = pos[ib2, j].tolist()
+        row = []
+        for q in range(3):
+            m = (xb[q] - xa[q]) / h
+            if first and last:
+                da = db = m                             # two knots only: a straight line
+            else:
+                ml = 0.0 if first else (xa[q] - xa2[q]) / hl
+                mr = 0.0 if last else (xb2[q] - xb[q]) / hr
+                da = _edge_s(h, hr, m, mr) if first else _inner_s(hl, h, ml, m)
+                db = _edge_s(h, hl, m, ml) if last else _inner_s(h, hr, m, mr)
+            t = (da + db - 2 * m) / h
+            c0, c1 = t / h, (m - da) / h - t
+            row.append(((c0 * sk + c1) * sk + da) * sk + xa[q])
+        out[j] = row
     return out
