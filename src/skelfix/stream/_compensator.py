@@ -694,6 +694,14 @@ class Compensator:
         idx = np.arange(lo, last + 1) % s.cap
         return idx, e - lo
 
+    def _window_obs(self, s: _Body, e: int, last: int) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """The window's ring indices and observed mask, kept for the frame being emitted."""
+        hit = self._pose_cache.get("win")
+        if hit is None:
+            idx, _ = self._window(s, e, last)
+            hit = self._pose_cache["win"] = (idx, s.obs[idx])
+        return hit
+
     def _emit_slow(self, body: Any, s: _Body, e: int, last: int, t: float,
                    conf: NDArray[np.float64] | None) -> StreamFrame:
         i = e % s.cap
@@ -709,6 +717,7 @@ class Compensator:
         if missing.any():
             idx, k = self._window(s, e, last)
             ow = s.obs[idx]
+            self._pose_cache["win"] = (idx, ow)    # for the extrapolations started below
             cand = missing & ow[:k].any(axis=0) & ow[k + 1:].any(axis=0)
             if cand.any() and self._local is not None:
                 # linear / pchip: frame e's value of the window fill, from the few samples it
@@ -882,8 +891,8 @@ class Compensator:
             s.ex_llo[j] = s.ex_lhi[j] = l0
             # the range the bone's length took in the buffered window (the tracker's own
             # variation of it), with its length in the last emitted frame
-            idx, _ = self._window(s, e, last)
-            both = s.obs[idx, j] & s.obs[idx, p]
+            idx, ow = self._window_obs(s, e, last)
+            both = ow[:, j] & ow[:, p]
             if both.any():
                 dw = s.pos[idx[both], j] - s.pos[idx[both], p]
                 lw = np.sqrt(np.einsum("ij,ij->i", dw, dw))
@@ -966,8 +975,7 @@ class Compensator:
         cache = self._pose_cache
         prev = s.out_pos[r_last]
         if "feat" not in cache:
-            idx, _ = self._window(s, e, last)
-            ow = s.obs[idx]
+            idx, ow = self._window_obs(s, e, last)
             feat = obs_e & np.isfinite(prev[:, 0])
             cache["feat"] = (idx, ow, feat, ow[:, feat].all(axis=1))
         idx, ow, feat, feat_rows = cache["feat"]
