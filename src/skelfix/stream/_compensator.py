@@ -202,6 +202,8 @@ class _Body:
         self.ex_llo = np.full(j, np.nan)            # range of the bone's length (keep_lengths)
         self.ex_lhi = np.full(j, np.nan)
         self.ex_pbase = np.full((j, 3), np.nan)     # parent bone's unit direction at the start
+        # the bone model's fit when it was deferred (model="pose": only its fallback)
+        self.lz_fit: list[tuple[Any, ...] | None] = [None] * j
         self.ex_qbase = np.full((j, 3), np.nan)     # position model (model="mixed")
         self.ex_qvel = np.zeros((j, 3))
         # pose model (model="pose"): per lost joint, the joints it is predicted from, the one its
@@ -884,6 +886,7 @@ class Compensator:
             return False        # not known in the previous frame: nothing to continue from
         p = int(self._parents[j])
         s.ex_t0[j] = times[-1]
+        s.lz_fit[j] = None
         s.ex_llo[j] = s.ex_lhi[j] = np.nan
         if p >= 0:
             d0 = hist[-1] - s.out_pos[ring[-1], p]
@@ -914,31 +917,38 @@ class Compensator:
             ok = okj & np.isfinite(par[:, 0]) & (n > 1e-9)
             if not ok[-1]:
                 return False
-            u = d / np.where(ok, n, 1.0)[:, None]
             s.ex_mode[j] = 1
-            s.ex_base[j] = u[-1]
             bl = s.bone_lengths()[j]
             s.ex_len[j] = bl if np.isfinite(bl) else n[-1]
             s.ex_pbase[j] = np.nan
-            g = int(self._parents[p])
-            pu = None
-            if self.relative and g >= 0:
-                gp = s.out_pos[ring, g]
-                pd = par - gp
-                pn = np.sqrt(np.einsum("ij,ij->i", pd, pd))
-                pok = np.isfinite(pd[:, 0]) & (pn > 1e-9)
-                if pok[-1]:
-                    pu = pd / np.where(pok, pn, 1.0)[:, None]
-                    s.ex_pbase[j] = pu[-1]
-                    ok &= pok
-            rows = np.flatnonzero(ok[:-1])
-            if rows.size:
-                y = _rotvecs_from(u[-1], u[rows])
-                if pu is not None:
-                    # the bone's own motion relative to its parent bone: the parent's turn is
-                    # applied afterwards from the parent's repaired position in each frame
-                    y = y - _rotvecs_from(pu[-1], pu[rows])
-                self._fit(s, j, times[rows] - times[-1], y)
+            if self._pose and not self.relative:
+                # here the bone model is only the pose model's fallback: fitted from these
+                # frames when first needed, if ever
+                s.lz_fit[j] = (d, n, ok, times)
+            elif not self.relative:
+                self._bone_fit(s, j, d, n, ok, times)
+            else:
+                u = d / np.where(ok, n, 1.0)[:, None]
+                s.ex_base[j] = u[-1]
+                g = int(self._parents[p])
+                pu = None
+                if g >= 0:
+                    gp = s.out_pos[ring, g]
+                    pd = par - gp
+                    pn = np.sqrt(np.einsum("ij,ij->i", pd, pd))
+                    pok = np.isfinite(pd[:, 0]) & (pn > 1e-9)
+                    if pok[-1]:
+                        pu = pd / np.where(pok, pn, 1.0)[:, None]
+                        s.ex_pbase[j] = pu[-1]
+                        ok &= pok
+                rows = np.flatnonzero(ok[:-1])
+                if rows.size:
+                    y = _rotvecs_from(u[-1], u[rows])
+                    if pu is not None:
+                        # the bone's own motion relative to its parent bone: the parent's turn
+                        # is applied afterwards from the parent's repaired position in each frame
+                        y = y - _rotvecs_from(pu[-1], pu[rows])
+                    self._fit(s, j, times[rows] - times[-1], y)
         else:
             s.ex_mode[j] = 2
             s.ex_base[j] = hist[-1]
@@ -1148,6 +1158,16 @@ class Compensator:
         y = np.minimum(np.maximum(y, s.px_lo[j]), s.px_hi[j])
         return pos[s.px_anchor[j]] + y + s.px_off[j]
 
+    def _bone_fit(self, s: _Body, j: int, d: NDArray[np.float64], n: NDArray[np.float64],
+                  ok: NDArray[np.bool_], times: NDArray[np.float64]) -> None:
+        """The bone model's direction and angular velocity (:meth:`_start_extrapolation`,
+        ``relative=False``) from the bone vectors ``d`` of the fitted frames."""
+        u = d / np.where(ok, n, 1.0)[:, None]
+        s.ex_base[j] = u[-1]
+        rows = np.flatnonzero(ok[:-1])
+        if rows.size:
+            self._fit(s, j, times[rows] - times[-1], _rotvecs_from(u[-1], u[rows]))
+
     def _fit(self, s: _Body, j: int, tau: NDArray[np.float64], y: NDArray[np.float64]) -> None:
         """Least-squares ``y ≈ v·τ + ½a·τ²`` (a only with enough frames and ``acceleration``)."""
         if self.acceleration and tau.size >= 4:
@@ -1191,6 +1211,10 @@ class Compensator:
                     return q0 + wb * cp * (pe - q0) + (1.0 - wb) * cv * dv
                 return wb * pe + (1.0 - wb) * (q0 + s.ex_qvel[j] * g)
         mode = s.ex_mode[j]
+        lz = s.lz_fit[j]
+        if mode == 1 and lz is not None:
+            self._bone_fit(s, j, *lz)
+            s.lz_fit[j] = None
         if mode == 1:
             p = int(self._parents[j])
             if not math.isfinite(pos[p, 0]):
