@@ -216,6 +216,17 @@ def test_extrapolated_chain_keeps_its_bone_lengths(k):
     assert np.abs(free - start).max() > 1e-3             # without it the model's bones stretch
 
 
+def test_pose_model_keeps_going_when_one_of_its_joints_is_lost_during_the_gap():
+    """A joint the lost arm's pose model reads (WRIST_RIGHT, later in the repair order than the
+    arm) is lost for four frames during the arm's gap: the model takes its value from the last
+    emitted frame instead of switching the arm to the fallback model for those frames."""
+    truth = rigid_body()
+    m = cut(truth, [(j, 80, 110) for j in ARM] + [(14, 90, 94)])
+    out = run_causal(m, lookahead=0, method="linear", max_gap_s=2.0, model="pose", handover_s=1e-3)
+    err = np.linalg.norm(out.positions[80:110, ARM] - truth.positions[80:110, ARM], axis=2)
+    assert err.max() < 0.005          # as without the second loss (the fallback was 70-80 mm off)
+
+
 def test_pose_model_falls_back_to_mixed_with_too_few_frames_to_learn_from():
     truth = synthetic(80, seed=7)
     m = cut(truth, [(7, 12, 40)])         # the gap starts 12 frames into the session (< 20)

@@ -1148,15 +1148,25 @@ class Compensator:
                 s.bt_on[j] = True
 
     def _pose_at(self, s: _Body, j: int, pos: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """The pose model's estimate of joint ``j`` in the frame ``pos``; None if a feature is missing."""
+        """The pose model's estimate of joint ``j`` in the frame ``pos``; None if a feature is missing.
+
+        A feature (or the anchor) missing in ``pos`` takes its value in the last emitted frame: a
+        joint lost after the gap began, and repaired later in this frame's order (or not at
+        all), would otherwise switch ``j`` to the fallback model for this frame and back.
+        """
         f = pos[s.px_fidx[j]]
-        x = (f - pos[s.px_anchor[j]]).ravel()
+        an = pos[s.px_anchor[j]]
+        if not math.isfinite(float(f.sum() + an.sum())):
+            prev = s.out_pos[(s.out_head - 1) % _OUT_KEEP]
+            f = np.where(np.isnan(f), prev[s.px_fidx[j]], f)
+            an = np.where(np.isnan(an), prev[s.px_anchor[j]], an)
+        x = (f - an).ravel()
         m3 = x.size
         y = s.px_ym[j] + (x - s.px_xm[j, :m3]) @ s.px_w[j, :m3]
         if not math.isfinite(float(y.sum())):
             return None                    # a feature is missing (NaN spreads through the product)
         y = np.minimum(np.maximum(y, s.px_lo[j]), s.px_hi[j])
-        return pos[s.px_anchor[j]] + y + s.px_off[j]
+        return an + y + s.px_off[j]
 
     def _bone_fit(self, s: _Body, j: int, d: NDArray[np.float64], n: NDArray[np.float64],
                   ok: NDArray[np.bool_], times: NDArray[np.float64]) -> None:
