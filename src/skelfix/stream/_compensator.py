@@ -199,7 +199,11 @@ class _Body:
         self.ex_vel = np.zeros((j, 3))              # angular (rad/s) or linear (m/s) velocity
         self.ex_acc = np.zeros((j, 3))
         self.ex_len = np.full(j, np.nan)
+        self.ex_llo = np.full(j, np.nan)            # range of the bone's length (keep_lengths)
+        self.ex_lhi = np.full(j, np.nan)
         self.ex_pbase = np.full((j, 3), np.nan)     # parent bone's unit direction at the start
+        # the bone model's fit when it was deferred (model="pose": only its fallback)
+        self.lz_fit: list[tuple[Any, ...] | None] = [None] * j
         self.ex_qbase = np.full((j, 3), np.nan)     # position model (model="mixed")
         self.ex_qvel = np.zeros((j, 3))
         # pose model (model="pose"): per lost joint, the joints it is predicted from, the one its
@@ -317,6 +321,13 @@ class Compensator:
         stays still. ``"blend"``: also blends hold, velocity and pose by their back-tested
         inverse mean squared errors in the hand-over's first part. None: the plain hand-over.
         The back-test runs one frame after the gap starts (docs/streaming.md).
+    keep_lengths
+        Keep an extrapolated joint (and the extrapolation a ramp starts from) at a length from
+        its parent, as repaired in this frame, within the range its bone's length took in the
+        buffered window when the gap started (and its length in the last frame before it),
+        moving it along the bone where it is outside (True, the default): the joints of a lost
+        chain are estimated one by one, and without this a drifting estimate can carry a hand
+        away from the arm (docs/streaming.md). False: as the model gives it.
     relative
         Extrapolate a bone's motion relative to its parent bone (the parent bone's turn since the
         gap began, taken from the parent's repaired positions, is applied on top); False: in the
@@ -384,6 +395,7 @@ class Compensator:
         handover_s: float = 0.15,
         backtest: str | None = "shrink",
         relative: bool = False,
+        keep_lengths: bool = True,
         blend_frames: int = 3,
         leave_after_s: float = 0.5,
         bone_lengths: ArrayLike | None = None,
@@ -443,6 +455,8 @@ class Compensator:
         self.fit_frames = int(fit_frames)
         self.acceleration = bool(acceleration)
         self.relative = bool(relative)
+        check_param(fn, "keep_lengths", keep_lengths, isinstance(keep_lengths, bool), "a bool")
+        self.keep_lengths = keep_lengths
         self.model = model
         self._pose = model == "pose"
         self.backtest = backtest
@@ -682,6 +696,14 @@ class Compensator:
         idx = np.arange(lo, last + 1) % s.cap
         return idx, e - lo
 
+    def _window_obs(self, s: _Body, e: int, last: int) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """The window's ring indices and observed mask, kept for the frame being emitted."""
+        hit = self._pose_cache.get("win")
+        if hit is None:
+            idx, _ = self._window(s, e, last)
+            hit = self._pose_cache["win"] = (idx, s.obs[idx])
+        return hit
+
     def _emit_slow(self, body: Any, s: _Body, e: int, last: int, t: float,
                    conf: NDArray[np.float64] | None) -> StreamFrame:
         i = e % s.cap
@@ -697,6 +719,7 @@ class Compensator:
         if missing.any():
             idx, k = self._window(s, e, last)
             ow = s.obs[idx]
+            self._pose_cache["win"] = (idx, ow)    # for the extrapolations started below
             cand = missing & ow[:k].any(axis=0) & ow[k + 1:].any(axis=0)
             if cand.any() and self._local is not None:
                 # linear / pchip: frame e's value of the window fill, from the few samples it
@@ -773,6 +796,8 @@ class Compensator:
                     # possible): blend the offset out over the next observed frames
                     if self.blend_frames > 0 and s.ramp_first[j] < 0:
                         ex = self._extrapolate(s, j, t, pos)
+                        if ex is not None and self.keep_lengths:
+                            ex = self._at_length(s, j, ex, pos)
                         if ex is not None:
                             s.blend_delta[j] = ex - pos[j]
                             s.blend_left[j] = self.blend_frames
@@ -800,6 +825,8 @@ class Compensator:
             ex = self._extrapolate(s, j, t, pos)
             if ex is None:
                 continue
+            if self.keep_lengths:
+                ex = self._at_length(s, j, ex, pos)
             if f is not None and ret_in is not None and ret_in[j] > 0:
                 # ramp from the extrapolation into the fill, reaching the fill at the return
                 if s.ramp_first[j] < 0:
@@ -824,6 +851,23 @@ class Compensator:
                 self.stats["unrepaired"] += int(unrep.sum())
         return StreamFrame(body, e, t, pos, filled, extrap, conf, unrep)
 
+    def _at_length(self, s: _Body, j: int, ex: NDArray[np.float64],
+                   pos: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``ex`` moved along the bone from ``j``'s parent in ``pos`` (this frame, parents
+        already repaired) into the range of lengths the bone took in the buffered window when the
+        gap started (its length in the last emitted frame included); unchanged where it is in
+        that range or the parent or the range is unknown."""
+        p = int(self._parents[j])
+        if p < 0:
+            return ex
+        pp = pos[p]
+        d = ex - pp
+        n = math.sqrt(float(d @ d))
+        lo, hi = float(s.ex_llo[j]), float(s.ex_lhi[j])
+        if not (math.isfinite(lo) and math.isfinite(n)) or n < 1e-9 or lo <= n <= hi:
+            return ex
+        return pp + d * (min(max(n, lo), hi) / n)
+
     def _start_extrapolation(self, s: _Body, j: int, t: float, obs_e: NDArray[np.bool_], e: int,
                              last: int) -> bool:
         """Capture the dynamic model of joint ``j`` from the last emitted frames; False if impossible.
@@ -842,6 +886,21 @@ class Compensator:
             return False        # not known in the previous frame: nothing to continue from
         p = int(self._parents[j])
         s.ex_t0[j] = times[-1]
+        s.lz_fit[j] = None
+        s.ex_llo[j] = s.ex_lhi[j] = np.nan
+        if p >= 0:
+            d0 = hist[-1] - s.out_pos[ring[-1], p]
+            l0 = math.sqrt(float(d0 @ d0))
+            s.ex_llo[j] = s.ex_lhi[j] = l0
+            # the range the bone's length took in the buffered window (the tracker's own
+            # variation of it), with its length in the last emitted frame
+            idx, ow = self._window_obs(s, e, last)
+            both = ow[:, j] & ow[:, p]
+            if both.any():
+                dw = s.pos[idx[both], j] - s.pos[idx[both], p]
+                lw = np.sqrt(np.einsum("ij,ij->i", dw, dw))
+                s.ex_llo[j] = min(l0, float(lw.min()))
+                s.ex_lhi[j] = max(l0, float(lw.max()))
         s.ex_vel[j] = 0.0
         s.ex_acc[j] = 0.0
         if self._mixed:
@@ -858,31 +917,38 @@ class Compensator:
             ok = okj & np.isfinite(par[:, 0]) & (n > 1e-9)
             if not ok[-1]:
                 return False
-            u = d / np.where(ok, n, 1.0)[:, None]
             s.ex_mode[j] = 1
-            s.ex_base[j] = u[-1]
             bl = s.bone_lengths()[j]
             s.ex_len[j] = bl if np.isfinite(bl) else n[-1]
             s.ex_pbase[j] = np.nan
-            g = int(self._parents[p])
-            pu = None
-            if self.relative and g >= 0:
-                gp = s.out_pos[ring, g]
-                pd = par - gp
-                pn = np.sqrt(np.einsum("ij,ij->i", pd, pd))
-                pok = np.isfinite(pd[:, 0]) & (pn > 1e-9)
-                if pok[-1]:
-                    pu = pd / np.where(pok, pn, 1.0)[:, None]
-                    s.ex_pbase[j] = pu[-1]
-                    ok &= pok
-            rows = np.flatnonzero(ok[:-1])
-            if rows.size:
-                y = _rotvecs_from(u[-1], u[rows])
-                if pu is not None:
-                    # the bone's own motion relative to its parent bone: the parent's turn is
-                    # applied afterwards from the parent's repaired position in each frame
-                    y = y - _rotvecs_from(pu[-1], pu[rows])
-                self._fit(s, j, times[rows] - times[-1], y)
+            if self._pose and not self.relative:
+                # here the bone model is only the pose model's fallback: fitted from these
+                # frames when first needed, if ever
+                s.lz_fit[j] = (d, n, ok, times)
+            elif not self.relative:
+                self._bone_fit(s, j, d, n, ok, times)
+            else:
+                u = d / np.where(ok, n, 1.0)[:, None]
+                s.ex_base[j] = u[-1]
+                g = int(self._parents[p])
+                pu = None
+                if g >= 0:
+                    gp = s.out_pos[ring, g]
+                    pd = par - gp
+                    pn = np.sqrt(np.einsum("ij,ij->i", pd, pd))
+                    pok = np.isfinite(pd[:, 0]) & (pn > 1e-9)
+                    if pok[-1]:
+                        pu = pd / np.where(pok, pn, 1.0)[:, None]
+                        s.ex_pbase[j] = pu[-1]
+                        ok &= pok
+                rows = np.flatnonzero(ok[:-1])
+                if rows.size:
+                    y = _rotvecs_from(u[-1], u[rows])
+                    if pu is not None:
+                        # the bone's own motion relative to its parent bone: the parent's turn
+                        # is applied afterwards from the parent's repaired position in each frame
+                        y = y - _rotvecs_from(pu[-1], pu[rows])
+                    self._fit(s, j, times[rows] - times[-1], y)
         else:
             s.ex_mode[j] = 2
             s.ex_base[j] = hist[-1]
@@ -919,8 +985,7 @@ class Compensator:
         cache = self._pose_cache
         prev = s.out_pos[r_last]
         if "feat" not in cache:
-            idx, _ = self._window(s, e, last)
-            ow = s.obs[idx]
+            idx, ow = self._window_obs(s, e, last)
             feat = obs_e & np.isfinite(prev[:, 0])
             cache["feat"] = (idx, ow, feat, ow[:, feat].all(axis=1))
         idx, ow, feat, feat_rows = cache["feat"]
@@ -1083,15 +1148,35 @@ class Compensator:
                 s.bt_on[j] = True
 
     def _pose_at(self, s: _Body, j: int, pos: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """The pose model's estimate of joint ``j`` in the frame ``pos``; None if a feature is missing."""
+        """The pose model's estimate of joint ``j`` in the frame ``pos``; None if a feature is missing.
+
+        A feature (or the anchor) missing in ``pos`` takes its value in the last emitted frame: a
+        joint lost after the gap began, and repaired later in this frame's order (or not at
+        all), would otherwise switch ``j`` to the fallback model for this frame and back.
+        """
         f = pos[s.px_fidx[j]]
-        x = (f - pos[s.px_anchor[j]]).ravel()
+        an = pos[s.px_anchor[j]]
+        if not math.isfinite(float(f.sum() + an.sum())):
+            prev = s.out_pos[(s.out_head - 1) % _OUT_KEEP]
+            f = np.where(np.isnan(f), prev[s.px_fidx[j]], f)
+            an = np.where(np.isnan(an), prev[s.px_anchor[j]], an)
+        x = (f - an).ravel()
         m3 = x.size
         y = s.px_ym[j] + (x - s.px_xm[j, :m3]) @ s.px_w[j, :m3]
         if not math.isfinite(float(y.sum())):
             return None                    # a feature is missing (NaN spreads through the product)
         y = np.minimum(np.maximum(y, s.px_lo[j]), s.px_hi[j])
-        return pos[s.px_anchor[j]] + y + s.px_off[j]
+        return an + y + s.px_off[j]
+
+    def _bone_fit(self, s: _Body, j: int, d: NDArray[np.float64], n: NDArray[np.float64],
+                  ok: NDArray[np.bool_], times: NDArray[np.float64]) -> None:
+        """The bone model's direction and angular velocity (:meth:`_start_extrapolation`,
+        ``relative=False``) from the bone vectors ``d`` of the fitted frames."""
+        u = d / np.where(ok, n, 1.0)[:, None]
+        s.ex_base[j] = u[-1]
+        rows = np.flatnonzero(ok[:-1])
+        if rows.size:
+            self._fit(s, j, times[rows] - times[-1], _rotvecs_from(u[-1], u[rows]))
 
     def _fit(self, s: _Body, j: int, tau: NDArray[np.float64], y: NDArray[np.float64]) -> None:
         """Least-squares ``y ≈ v·τ + ½a·τ²`` (a only with enough frames and ``acceleration``)."""
@@ -1136,6 +1221,10 @@ class Compensator:
                     return q0 + wb * cp * (pe - q0) + (1.0 - wb) * cv * dv
                 return wb * pe + (1.0 - wb) * (q0 + s.ex_qvel[j] * g)
         mode = s.ex_mode[j]
+        lz = s.lz_fit[j]
+        if mode == 1 and lz is not None:
+            self._bone_fit(s, j, *lz)
+            s.lz_fit[j] = None
         if mode == 1:
             p = int(self._parents[j])
             if not math.isfinite(pos[p, 0]):
