@@ -40,9 +40,9 @@ SQUAT = ("azure_kinect", "sevivi", "squatting.csv.gz")
 #: code before the issue-12 memory work (main at 46292af, issue 10's kept samples constrained and
 #: its expected error included) and unchanged by it (the same digests from the merged code);
 #: regenerated for issue 10's chain solve of the constraint (branch chain), which changes the
-#: constrained values on purpose
-DIGESTS = {"r.json": "05b0d7af2d4c476c", "r.csv": "23022f4bc8a9df0d", "r.bvh": "deca3fd4ac9ec576",
-           "rep.json": "ca1a6e8bdf9d77d1"}
+#: constrained values on purpose, and again for its edge fade (branch constrain)
+DIGESTS = {"r.json": "3d9d86afd5c236a2", "r.csv": "7a30a38c925a957d", "r.bvh": "094c1f5b53e601b5",
+           "rep.json": "25efdf0ccfbeb993"}
 
 
 def _norm(obj: object) -> object:

@@ -12,8 +12,12 @@ lies outside its plausible interval, the filled joints connected to it are solve
 its own observed frames hardly moves, in which every bone touching a filled joint has its length,
 with every observed joint fixed (an elbow filled between an observed shoulder and an observed wrist
 lands where the two spheres meet, nearest to the fill; where they do not meet, on the straight limb
-between them). ``targets="calibrated"`` solves for the calibrated lengths
-instead (no interval). Observed samples, and samples that are not marked ``filled``, are never
+between them). With the edge-following targets the correction of each filled sample fades in
+over :data:`FADE_S` from the joint's nearest observed sample, so that the output keeps the fill's
+velocity into the observed frames (no step at a span's edges, where a tracker's observed neighbour
+jitters out of the interval), except where the fill is broken (a bone more than one interval width
+outside its interval is mended in every frame). ``targets="calibrated"`` solves for the calibrated
+lengths instead (no interval, no fade). Observed samples, and samples that are not marked ``filled``, are never
 changed.
 """
 
@@ -56,6 +60,8 @@ def project_bone_lengths(
     lengths: NDArray[np.float64],
     tolerance: NDArray[np.float64] | None = None,
     /,
+    *,
+    fade_frames: float = 0.0,
 ) -> NDArray[np.float64]:
     """Array kernel of :func:`bone_lengths`: move ``movable`` samples onto their target lengths.
 
@@ -75,6 +81,10 @@ def project_bone_lengths(
         ``(n_frames, n_joints)`` half-width of the plausible interval around ``lengths`` (None =
         exact lengths): a bone whose length in the fill is inside ``lengths ± tolerance`` keeps
         it, one outside is moved to the nearest end of the interval.
+    fade_frames
+        Fade each sample's correction in over this many frames from the joint's nearest fixed
+        sample (:func:`_fade`; 0 = none, the exact lengths in every frame). :func:`bone_lengths`
+        and :func:`constrain_array` pass :data:`FADE_S` with edge-following targets.
 
     Returns
     -------
@@ -82,7 +92,7 @@ def project_bone_lengths(
         A new array; samples not ``movable`` are bit-identical.
     """
     return _solve(np.array(positions, dtype=np.float64, copy=True), movable, skeleton, lengths,
-                  tolerance)[0]
+                  tolerance, fade_frames)[0]
 
 
 #: Gauss-Newton steps of the chain solve at most (a frame stops as soon as its lengths are met)
@@ -103,6 +113,13 @@ _SLACK = 0.75e-3
 #: length one for one; a limb near straight between two observed joints turns millimetres of
 #: length into centimetres of position)
 _LEVER = 3.0
+#: with edge-following targets, the correction of a filled sample fades in over this long (s) from
+#: the nearest observed sample of the same joint (:func:`_fade`): the fill meets its observed
+#: frames with its own velocity, and the constraint adds no velocity step where a span starts or
+#: ends (a correction ``delta`` in the first filled frame is a velocity step of ``delta / dt``:
+#: 1 cm at 30 Hz is 300 mm/s, the size of a tracker's own edge steps). The bones of the first
+#: frames then keep part of the fill's length error.
+FADE_S = 0.1
 
 
 def _edge_distance(fixed: NDArray[np.bool_], rows: NDArray[np.intp], j: int) -> NDArray[np.float64]:
@@ -115,12 +132,31 @@ def _edge_distance(fixed: NDArray[np.bool_], rows: NDArray[np.intp], j: int) -> 
     return np.where(d > n, np.inf, d)
 
 
+def _fade(d: NDArray[np.float64], frames: float) -> NDArray[np.float64]:
+    """Share of the correction kept ``d`` frames from the nearest observed sample: a smoothstep
+    from 0 at ``d = 0`` (the observed frame) to 1 at ``d = frames + 1``, flat at both ends, so the
+    corrected motion keeps the fill's velocity into the observed frames."""
+    if not frames > 0:
+        return np.ones_like(d)
+    u = np.clip(d / (frames + 1.0), 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def _fade_frames(time: NDArray[np.float64] | None) -> float:
+    """:data:`FADE_S` in frames of ``time`` (30 Hz when there is no time)."""
+    if time is None or np.size(time) < 2:
+        return FADE_S * 30.0
+    dt = float(np.median(np.diff(np.asarray(time, dtype=np.float64))))
+    return FADE_S / dt if dt > 0 else FADE_S * 30.0
+
+
 def _solve(
     out: NDArray[np.float64],
     movable: NDArray[np.bool_],
     skeleton: Skeleton,
     lengths: NDArray[np.float64],
     tolerance: NDArray[np.float64] | None = None,
+    fade_frames: float = 0.0,
 ) -> tuple[NDArray[np.float64], int]:
     """The chain solve, in place on ``out``; also returns how many samples moved.
 
@@ -139,6 +175,10 @@ def _solve(
     A connected set whose move would be much longer than its bones were off (:data:`_LEVER`: a
     nearly straight limb between observed joints, where the lengths cannot be met without moving
     the joint centimetres sideways) keeps the fill in that frame instead.
+
+    With ``fade_frames > 0`` the move of each sample is scaled by :func:`_fade` of its distance
+    to the joint's nearest fixed sample: no correction in the frame next to an observed one, the
+    whole correction from ``fade_frames + 1`` frames on (no velocity step at a span's edges).
     """
     n, nj = out.shape[:2]
     if n == 0 or nj == 0:
@@ -149,8 +189,15 @@ def _solve(
     moves = _solve_pass(out, movable, skeleton, lf, tol)
     if not moves:
         return out, 0
+    fixed = None
+    if fade_frames > 0:
+        fixed = ~movable & np.isfinite(out[..., 0])
     n_moved = 0
-    for fr, S, mv, gate in moves:   # (each frame is in one group: every sample is moved once)
+    for fr, S, mv, gate, broken in moves:   # (each frame is in one group: every sample moves once)
+        if fixed is not None:
+            for i, j in enumerate(S):
+                w = _fade(_edge_distance(fixed, fr, int(j)), fade_frames)
+                gate[:, i] = gate[:, i] * np.maximum(w, broken[:, i])
         step = mv * gate[..., None]
         out[fr[:, None], S[None, :]] += step
         n_moved += int((step != 0).any(axis=2).sum())
@@ -163,7 +210,8 @@ def _solve_pass(
     skeleton: Skeleton,
     lf: NDArray[np.float64],
     tol: NDArray[np.float64] | None,
-) -> list[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]]:
+) -> list[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64],
+             NDArray[np.float64]]]:
     """One pass of the chain solve (see :func:`_solve`): the moves, ``out`` unchanged.
 
     In every frame where a bone touching a movable sample lies outside its interval
@@ -232,11 +280,14 @@ def _solve_group(
     lf: NDArray[np.float64],
     tol: NDArray[np.float64] | None,
     inv: NDArray[np.float64],
-) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64],
+             NDArray[np.float64]]:
     """:func:`_solve_pass` for frames ``fr`` that share movable joints ``S`` and constraint bones
     ``B`` (each bone named by its child joint); ``inv`` ``(len(fr), len(S))`` inverse weights.
-    Returns ``fr``, ``S``, the move of each sample ``(len(fr), len(S), 3)`` and its gate (1: the
-    move keeps; 0: the fill keeps)."""
+    Returns ``fr``, ``S``, the move of each sample ``(len(fr), len(S), 3)``, its gate (1: the
+    move keeps; 0: the fill keeps) and how broken its connected set is in the fill (0: its bones
+    are at most one interval width outside their intervals, as a tracker's own lengths stray; 1:
+    two widths or more; see :func:`_solve`)."""
     bc, bp = B, parents[B]
     pos_in_s = {int(j): i for i, j in enumerate(S)}
     # incidence: d length_k / d x_j = G[k, j] * u_k
@@ -336,6 +387,10 @@ def _solve_group(
     disp = np.linalg.norm(after - f0, axis=2)                        # (g, s)
     viol = np.maximum(np.maximum(lo - L0, L0 - hi), 0.0)              # (g, b)
     gate = np.ones_like(disp)
+    broken = np.ones_like(disp)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # each bone's violation in widths of its interval (no interval: always broken)
+        rel = np.where(hi - goal0 > 0, viol / (hi - goal0), np.inf)
     bone_comp = np.array([comp[pos_in_s[int(c)]] if int(c) in pos_in_s else comp[pos_in_s[int(p)]]
                           for c, p in zip(bc, bp, strict=True)])
     for k in np.unique(comp):
@@ -346,7 +401,9 @@ def _solve_group(
         # (all or nothing: half a move toward such a pose meets no length either)
         g_k = np.where(disp[:, js].max(axis=1) > 0, (lever <= _LEVER).astype(np.float64), 1.0)
         gate[:, js] = g_k[:, None]
-    return fr, S, after - f0, gate
+        r_k = np.nan_to_num(rel[:, bone_comp == k], nan=0.0).max(axis=1, initial=0.0)
+        broken[:, js] = np.clip(r_k - 1.0, 0.0, 1.0)[:, None]
+    return fr, S, after - f0, gate, broken
 
 
 def _components(S: NDArray[np.intp], bc: NDArray[np.intp], bp: NDArray[np.intp]) -> NDArray[np.intp]:
@@ -721,7 +778,8 @@ def bone_lengths(
     if targets == "edges":
         goal, band = length_targets(pos, movable, motion.skeleton, lengths, motion.time,
                                     stats=stats)
-        out, moved = _solve(pos, movable, motion.skeleton, goal, band)
+        out, moved = _solve(pos, movable, motion.skeleton, goal, band,
+                            _fade_frames(motion.time))
         del goal, band
     else:
         out, moved = _solve(pos, movable, motion.skeleton, lengths)
@@ -751,5 +809,6 @@ def constrain_array(
     check_param("constrain_array", "targets", targets, targets in TARGETS, f"one of {TARGETS}")
     if targets == "edges":
         goal, band = length_targets(positions, movable, skeleton, lengths, time, stats=stats)
-        return project_bone_lengths(positions, movable, skeleton, goal, band)
+        return project_bone_lengths(positions, movable, skeleton, goal, band,
+                                    fade_frames=_fade_frames(time))
     return project_bone_lengths(positions, movable, skeleton, lengths)
