@@ -123,3 +123,32 @@ def test_a_filled_joint_with_no_known_bone_beside_a_violating_one():
     np.testing.assert_array_equal(out[:, 3], bad[:, 3])
     upper = np.linalg.norm(out[A:B, 1] - out[A:B, 0], axis=1)
     assert (np.abs(upper - 0.30) <= 0.004 + _SLACK + 1e-9).all()
+
+
+def test_one_frame_correction_is_smoothed_into_its_neighbours():
+    """A fill off its lengths in one frame mid-span: the stage's correction there is spread over
+    the neighbouring frames (what is left kicks the motion less than a one-frame correction),
+    and every frame still meets its interval."""
+    n = 60
+    rng = np.random.default_rng(1)
+    t = np.arange(n) / 30
+    pos = _still_arm(n)
+    pos[:, 2, 1] -= rng.normal(0, 0.003, n)       # the observed forearm's length jitters by 3 mm
+    filled = np.zeros((n, 4), bool)
+    filled[20:40, 1] = True
+    pos[20:40, 2] = [0.30, -0.25, 0]              # (steady where the elbow is filled)
+    bad = pos.copy()
+    bad[30, 1, 1] -= 0.015                        # the elbow 1.5 cm toward the wrist, frame 30
+    m = Motion(positions=bad, time=t, skeleton=ARM, filled=filled)
+    out = np.asarray(bone_lengths(m, lengths=L).positions)
+    goal, band = length_targets(bad, filled, ARM, L, t)
+    assert (band[20:40, 2] > 3e-3).all()
+    one = project_bone_lengths(bad, filled, ARM, goal, band, fade_frames=FADE_S * 30)
+    kick = lambda x: np.linalg.norm(np.diff(x[:, 1] - bad[:, 1], 2, axis=0), axis=1).max()  # noqa: E731
+    assert kick(one) > 5e-3
+    assert kick(out) < 0.8 * kick(one)
+    moved = np.linalg.norm(out[:, 1] - bad[:, 1], axis=1)
+    assert moved[29] > 5e-4 and moved[31] > 5e-4   # the neighbours take part of it
+    for j in (1, 2):
+        ln = np.linalg.norm(out[20:40, j] - out[20:40, j - 1], axis=1)
+        assert (np.abs(ln - goal[20:40, j]) <= band[20:40, j] + _SLACK + 1e-9).all()

@@ -40,9 +40,10 @@ SQUAT = ("azure_kinect", "sevivi", "squatting.csv.gz")
 #: code before the issue-12 memory work (main at 46292af, issue 10's kept samples constrained and
 #: its expected error included) and unchanged by it (the same digests from the merged code);
 #: regenerated for issue 10's chain solve of the constraint (branch chain), which changes the
-#: constrained values on purpose, and again for its edge fade (branch constrain)
-DIGESTS = {"r.json": "3d9d86afd5c236a2", "r.csv": "7a30a38c925a957d", "r.bvh": "094c1f5b53e601b5",
-           "rep.json": "25efdf0ccfbeb993"}
+#: constrained values on purpose, and again for its edge fade and smoothing in time (branch
+#: constrain)
+DIGESTS = {"r.json": "8f436c8c6f949a28", "r.csv": "083a7fa4fd134b51", "r.bvh": "1debdb5744dc722e",
+           "rep.json": "e2a18b922405ddb7"}
 
 
 def _norm(obj: object) -> object:

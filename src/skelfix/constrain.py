@@ -204,6 +204,62 @@ def _solve(
     return out, n_moved
 
 
+#: the binomial kernel (frames -2 .. 2) that smooths the first pass's correction in time
+_SMOOTH = np.array([1.0, 4.0, 6.0, 4.0, 1.0]) / 16.0
+
+
+def _solve_smooth(
+    out: NDArray[np.float64],
+    movable: NDArray[np.bool_],
+    skeleton: Skeleton,
+    lengths: NDArray[np.float64],
+    tolerance: NDArray[np.float64] | None,
+    fade_frames: float,
+) -> tuple[NDArray[np.float64], int]:
+    """The chain solve smoothed in time, in place on ``out``; also returns how many samples moved.
+
+    A first pass of :func:`_solve` corrects each frame on its own; that correction, per joint, is
+    smoothed over time (:data:`_SMOOTH`, a binomial kernel over five frames, over the joint's
+    movable frames only and normalised there, so a correction that is the same in every frame of a
+    span stays whole; in the frames the fade reaches, the first pass's faded correction is kept) and
+    added to the fill; a second pass then meets the lengths the smoothing left outside their
+    intervals, starting from that smoothed pose, so what it still has to move is small. Against
+    one pass the correction kicks the motion less from frame to frame (where a connected set
+    swings near the axis of two spheres, or the lever rule keeps the fill in one frame and not
+    the next), and a set the lever rule kept in the first pass may meet its lengths in the second
+    from the nearer pose.
+    """
+    mov = np.asarray(movable, dtype=bool) & np.isfinite(out[..., 0])
+    cols = np.flatnonzero(mov.any(axis=0))
+    rows = {int(j): np.flatnonzero(mov[:, j]) for j in cols}
+    fill = {j: out[r, j].copy() for j, r in rows.items()}      # only the movable samples
+    fixed = ~np.asarray(movable, dtype=bool) & np.isfinite(out[..., 0])
+    _, n1 = _solve(out, movable, skeleton, lengths, tolerance, fade_frames)
+    if n1 == 0:
+        return out, 0
+    half = _SMOOTH.size // 2
+    for j, r in rows.items():
+        d = out[r, j] - fill[j]
+        if not d.any():
+            continue
+        sm = _SMOOTH[half] * d
+        wsum = np.full(r.size, _SMOOTH[half])
+        for k in range(1, half + 1):
+            for off in (-k, k):
+                i = np.searchsorted(r, r + off)
+                hit = (i < r.size) & (r[np.minimum(i, r.size - 1)] == r + off)
+                sm[hit] += _SMOOTH[half + k] * d[i[hit]]
+                wsum[hit] += _SMOOTH[half + k]
+        # the frames the fade reaches keep the first pass's correction (it is already faded there)
+        keep = _edge_distance(fixed, r, j) <= fade_frames
+        sm = sm / wsum[:, None]
+        sm[keep] = d[keep]
+        out[r, j] = fill[j] + sm
+    _solve(out, movable, skeleton, lengths, tolerance, fade_frames)
+    n_moved = sum(int((out[r, j] != fill[j]).any(axis=1).sum()) for j, r in rows.items())
+    return out, n_moved
+
+
 def _solve_pass(
     out: NDArray[np.float64],
     movable: NDArray[np.bool_],
@@ -778,8 +834,8 @@ def bone_lengths(
     if targets == "edges":
         goal, band = length_targets(pos, movable, motion.skeleton, lengths, motion.time,
                                     stats=stats)
-        out, moved = _solve(pos, movable, motion.skeleton, goal, band,
-                            _fade_frames(motion.time))
+        out, moved = _solve_smooth(pos, movable, motion.skeleton, goal, band,
+                                   _fade_frames(motion.time))
         del goal, band
     else:
         out, moved = _solve(pos, movable, motion.skeleton, lengths)
@@ -809,6 +865,6 @@ def constrain_array(
     check_param("constrain_array", "targets", targets, targets in TARGETS, f"one of {TARGETS}")
     if targets == "edges":
         goal, band = length_targets(positions, movable, skeleton, lengths, time, stats=stats)
-        return project_bone_lengths(positions, movable, skeleton, goal, band,
-                                    fade_frames=_fade_frames(time))
+        return _solve_smooth(np.array(positions, dtype=np.float64, copy=True), movable, skeleton,
+                             goal, band, _fade_frames(time))[0]
     return project_bone_lengths(positions, movable, skeleton, lengths)
