@@ -190,13 +190,16 @@ def _solve(
     if not moves:
         return out, 0
     fixed = None
+    dist: dict[int, NDArray[np.float64]] = {}   # per joint, frames to its nearest fixed sample
     if fade_frames > 0:
         fixed = ~movable & np.isfinite(out[..., 0])
     n_moved = 0
     for fr, S, mv, gate, broken in moves:   # (each frame is in one group: every sample moves once)
         if fixed is not None:
             for i, j in enumerate(S):
-                w = _fade(_edge_distance(fixed, fr, int(j)), fade_frames)
+                if int(j) not in dist:
+                    dist[int(j)] = _edge_distance(fixed, np.arange(n), int(j))
+                w = _fade(dist[int(j)][fr], fade_frames)
                 gate[:, i] = gate[:, i] * np.maximum(w, broken[:, i])
         step = mv * gate[..., None]
         out[fr[:, None], S[None, :]] += step
