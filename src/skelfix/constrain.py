@@ -177,8 +177,10 @@ def _solve(
     the joint centimetres sideways) keeps the fill in that frame instead.
 
     With ``fade_frames > 0`` the move of each sample is scaled by :func:`_fade` of its distance
-    to the joint's nearest fixed sample: no correction in the frame next to an observed one, the
-    whole correction from ``fade_frames + 1`` frames on (no velocity step at a span's edges).
+    to the joint's nearest fixed sample (at 3 frames: 16 % of the correction in the frame next to
+    an observed one, 50 % in the next, the whole of it from the fifth on; no velocity step at a
+    span's edges), unless its connected set is broken in that frame (a bone more than one width
+    of its interval outside it; at two widths the whole correction is kept whatever the distance).
     """
     n, nj = out.shape[:2]
     if n == 0 or nj == 0:
