@@ -178,7 +178,7 @@ def _solve(
 
     With ``fade_frames > 0`` the move of each sample is scaled by :func:`_fade` of its distance
     to the joint's nearest fixed sample (at 3 frames: 16 % of the correction in the frame next to
-    an observed one, 50 % in the next, the whole of it from the fifth on; no velocity step at a
+    an observed one, 50 % in the next, 84 %, then the whole of it from the fourth; no step at a
     span's edges), unless its connected set is broken in that frame (a bone more than one width
     of its interval outside it; at two widths the whole correction is kept whatever the distance).
     """
