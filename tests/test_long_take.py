@@ -40,10 +40,10 @@ SQUAT = ("azure_kinect", "sevivi", "squatting.csv.gz")
 #: code before the issue-12 memory work (main at 46292af, issue 10's kept samples constrained and
 #: its expected error included) and unchanged by it (the same digests from the merged code);
 #: regenerated for issue 10's chain solve of the constraint (branch chain), which changes the
-#: constrained values on purpose; the two JSON digests made again when ``_norm`` began to round floats
-#: to 1e-9 (the CSV and BVH digests, which were the same on both machines, unchanged)
-DIGESTS = {"r.json": "4aaab6b49b0c2492", "r.csv": "23022f4bc8a9df0d", "r.bvh": "deca3fd4ac9ec576",
-           "rep.json": "e928de1fa9e26fe6"}
+#: constrained values on purpose, and again for its edge fade and smoothing in time (branch
+#: constrain); the JSON digests round floats to 1e-9 (``_norm``: the last bits differ between CPUs)
+DIGESTS = {"r.json": "8f36388e9deccf52", "r.csv": "083a7fa4fd134b51", "r.bvh": "1debdb5744dc722e",
+           "rep.json": "4ce928a7d9debc80"}
 
 
 def _norm(obj: object) -> object:
