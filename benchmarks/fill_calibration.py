@@ -16,12 +16,16 @@ real fill and passed to the pseudo-gap pass.
 
 Prints, per group and gap length: runs, median actual/expected ratio, share of runs with actual
 < 2x expected, Spearman correlation of expected and actual, and the share of runs that got an
-expected error.
+expected error (an expected error of 0 counts as one: right where the actual error is under
+0.005 mm too, infinitely optimistic elsewhere). ``--json`` writes one record per run: expected,
+actual, the pseudo-gaps it was measured on and the difficulty measures.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import time
 from collections import defaultdict
 
 import numpy as np
@@ -31,9 +35,9 @@ from skelfix import Motion
 from skelfix.bench.data import load
 from skelfix.bench.gaps import simulate_cases
 from skelfix.constrain import bone_lengths, length_stats, unfilled_lengths
+from skelfix.expected_error import PER_SIDE, combine_parts, expected_error_parts
 from skelfix.filling import get_method
 from skelfix.flags import runs
-from skelfix.pipeline import expected_errors
 
 
 def main() -> None:
@@ -47,6 +51,10 @@ def main() -> None:
     ap.add_argument("--constrain", action="store_true",
                     help="score and predict after the bone-length constraint (as skelfix.repair)")
     ap.add_argument("--groups", nargs="+", default=None, help="only these groups")
+    ap.add_argument("--per-side", type=int, default=PER_SIDE,
+                    help="pseudo-gaps on each side of a gap (expected_errors' per_side)")
+    ap.add_argument("--json", default=None,
+                    help="write one record per filled run (expected, actual, its pseudo-gaps) here")
     args = ap.parse_args()
     fm = get_method(args.method)
     seqs, _ = load(args.data)
@@ -58,6 +66,8 @@ def main() -> None:
                            seed=args.seed)
     pairs: dict[tuple[str, int], list[tuple[float, float]]] = defaultdict(list)
     missing: dict[tuple[str, int], int] = defaultdict(int)
+    records: list[dict[str, object]] = []
+    t0 = time.process_time()
     for c in cases:
         s = byid[c.sequence]
         truth = np.asarray(s.truth.positions)
@@ -74,37 +84,60 @@ def main() -> None:
             lengths = unfilled_lengths(f)
             stats = length_stats(f.positions, wrote, f.skeleton, lengths, f.time)
             est = np.asarray(bone_lengths(f, lengths=lengths, stats=stats).positions)
-        exp = {(e["joint"], e["start"]): e
-               for e in expected_errors(m, wrote, fm, constrain=args.constrain, lengths=lengths,
-                                        stats=stats)}
+        parts = expected_error_parts(m, wrote, fm, constrain=args.constrain, lengths=lengths,
+                                     stats=stats, per_side=args.per_side)
+        exp = {(e["joint"], e["start"]): e for e in combine_parts(parts)}
+        part = {(p["joint"], p["start"]): p for p in parts}
         key = (s.group, c.gap_frames)
         for j in range(pos.shape[1]):
             for a, b in runs(wrote[:, j]):
                 act = 1000 * float(np.linalg.norm(est[a:b, j] - truth[a:b, j], axis=1).mean())
                 e = exp[(j, a)]["expected_error_mm"]
-                if e is None or e <= 0:
+                if args.json:
+                    records.append({"group": s.group, "sequence": c.sequence, "pattern": c.pattern,
+                                    "gap": c.gap_frames, "rep": c.rep, "joint": j, "start": a,
+                                    "stop": b, "actual_mm": act, "expected_mm": e,
+                                    "from": exp[(j, a)]["expected_error_from"],
+                                    "pseudo": part[(j, a)]["pseudo"],
+                                    "similar": part[(j, a)]["similar"],
+                                    "measures": part[(j, a)].get("measures")})
+                if e is None:
                     missing[key] += 1
                 else:
                     pairs[key].append((e, act))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"method": args.method, "seed": args.seed, "constrain": args.constrain,
+                       "records": records}, fh)
     print(f"method={args.method} constrain={args.constrain} cases={len(cases)} reps={args.reps} "
-          f"seed={args.seed}")
+          f"seed={args.seed} cpu={time.process_time() - t0:.0f}s")
     print(f"{'group':<8}{'gap':>4}{'runs':>6}{'exp mm':>8}{'act mm':>8}{'med act/exp':>12}"
           f"{'act<2exp':>10}{'spearman':>10}{'with exp':>10}")
     allp: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    miss_g: dict[str, int] = defaultdict(int)
     for (g, gf) in sorted(pairs):
         p = np.array(pairs[(g, gf)])
         allp[g] += pairs[(g, gf)]
-        r = p[:, 1] / p[:, 0]
+        miss_g[g] += missing[(g, gf)]
+        r = _ratios(p)
         rho = spearmanr(p[:, 0], p[:, 1]).statistic if len(p) > 2 else float("nan")
         share = len(p) / (len(p) + missing[(g, gf)])
         print(f"{g:<8}{gf:>4}{len(p):>6}{np.mean(p[:, 0]):>8.1f}{np.mean(p[:, 1]):>8.1f}"
               f"{np.median(r):>12.2f}{np.mean(r < 2):>10.2f}{rho:>10.2f}{share:>10.2f}")
     for g, lst in sorted(allp.items()):
         p = np.array(lst)
-        r = p[:, 1] / p[:, 0]
+        r = _ratios(p)
         print(f"{g:<8}{'all':>4}{len(p):>6}{np.mean(p[:, 0]):>8.1f}{np.mean(p[:, 1]):>8.1f}"
               f"{np.median(r):>12.3f}{np.mean(r < 2):>10.3f}"
-              f"{spearmanr(p[:, 0], p[:, 1]).statistic:>10.3f}")
+              f"{spearmanr(p[:, 0], p[:, 1]).statistic:>10.3f}{len(p) / (len(p) + miss_g[g]):>10.3f}")
+
+
+def _ratios(p: np.ndarray) -> np.ndarray:
+    """actual / expected per run; an expected error of 0 (under the report's 0.01 mm) is right
+    (ratio 1) where the actual error is under 0.005 mm too, infinitely optimistic elsewhere."""
+    exp, act = p[:, 0], p[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(exp > 0, act / np.where(exp > 0, exp, 1.0), np.where(act < 0.005, 1.0, np.inf))
 
 
 if __name__ == "__main__":

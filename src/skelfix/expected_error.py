@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from ._errors import check_param
 from .constrain import LengthStats, bone_lengths
-from .filling.auto import pseudo_spans
+from .filling.auto import fallback_spans, pseudo_spans
 from .motion import Motion
 
 __all__ = ["expected_errors", "pseudo_gap_errors", "own_pseudo_fills", "span_difficulty", "PER_SIDE"]
@@ -87,6 +87,18 @@ def pseudo_gap_errors(
     n, nj = pos.shape[:2]
     present = ~np.isnan(pos[..., 0])
     gaps_, spans, pseudo = pseudo_spans(present, np.asarray(wrote, dtype=bool), per_side)
+    # a gap without room for a same-length pseudo-gap (a long gap in a short take, or beside other
+    # missing data) is measured on shorter ones beside it, as ``average`` scores it (its own
+    # pseudo-gap fills cover them too); the difficulty ratio carries the length difference
+    csum = None
+    for i, (j, a, b) in enumerate(gaps_):
+        if not spans[i]:
+            if csum is None:
+                csum = np.zeros((n + 1, nj), dtype=np.int64)
+                np.cumsum(present, axis=0, out=csum[1:])
+            spans[i] = fallback_spans(present, j, a, b, csum)
+            for pa, pb in spans[i]:
+                pseudo[pa:pb, j] = True
     # where the values of ``masked`` are read (the same wherever ``present``)
     consume = (source is not None and pos.flags.owndata and pos.dtype == np.float64
                and not np.shares_memory(pos, source.positions))
@@ -172,6 +184,28 @@ class _Spans:
             if p >= 0:
                 self.adj[c].append(int(p))
                 self.adj[int(p)].append(c)
+
+    def noise(self) -> NDArray[np.float64]:
+        """Per joint, the median over the take of its one-frame chord: the distance of a sample
+        from the straight line between its two neighbours (m; NaN for a joint never known in three
+        frames running). It is what the chord measure of :meth:`chords` is at the smallest span,
+        the tracker's noise (and the motion's curvature at one frame) in one number: two spans'
+        chords differ in a meaningful way only above it."""
+        if getattr(self, "_noise", None) is not None:
+            return self._noise
+        n, nj = self.pos.shape[:2]
+        out = np.full(nj, np.nan)
+        if n >= 3:
+            t = self.t
+            w = ((t[1:-1] - t[:-2]) / np.where(t[2:] > t[:-2], t[2:] - t[:-2], 1.0))[:, None]
+            for u in range(nj):   # (memory: one joint's frames at a time on a long take)
+                x = self.pos[:, u]
+                d = np.linalg.norm(x[1:-1] - (x[:-2] * (1.0 - w) + x[2:] * w), axis=1)
+                d = d[np.isfinite(d)]
+                if d.size:
+                    out[u] = float(np.median(d))
+        self._noise: NDArray[np.float64] | None = out
+        return out
 
     def observed(self, u: int, lo: int, hi: int) -> bool:
         """Joint ``u`` known in every frame ``lo .. hi`` (inclusive)."""
@@ -339,6 +373,27 @@ def expected_errors(
         the median over pseudo-gaps of the same joint with 0.5-2x its length, else of any
         joint) or ``None`` with ``expected_error_mm`` None when nothing comparable was measured.
     """
+    return combine_parts(expected_error_parts(masked, wrote, method, constrain=constrain,
+                                              lengths=lengths, stats=stats, per_side=per_side,
+                                              source=source))
+
+
+def expected_error_parts(
+    masked: Motion,
+    wrote: NDArray[np.bool_],
+    method: Any,
+    /,
+    *,
+    constrain: bool = True,
+    lengths: NDArray[np.float64] | None = None,
+    stats: LengthStats | None = None,
+    per_side: int = PER_SIDE,
+    source: Motion | None = None,
+) -> list[dict[str, Any]]:
+    """What :func:`expected_errors` combines, per filled run: ``{"joint", "start", "stop",
+    "pseudo": [(start, stop, error_m, difficulty_ratio), ...], "similar": error_m or None}``
+    (``difficulty_ratio`` of the gap against that pseudo-gap, see :func:`expected_errors`;
+    ``similar`` only for a run without pseudo-gaps). Same arguments as :func:`expected_errors`."""
     gaps_, errors = pseudo_gap_errors(masked, wrote, method, constrain=constrain, lengths=lengths,
                                       stats=stats, per_side=per_side, source=source)
     measured = [(j, pb - pa, e) for (j, _a, _b), es in zip(gaps_, errors, strict=True)
@@ -370,19 +425,42 @@ def expected_errors(
     speed = views.speeds(sj, np.array([sp[0] for sp in spans], dtype=np.intp),
                          np.array([sp[1] for sp in spans], dtype=np.intp))
     first = {i: k for k, i in reversed(list(enumerate(owner)))}
+    noise = views.noise()
+    dt = float(np.median(np.diff(views.t))) if views.t.size > 1 else 1.0
     out: list[dict[str, Any]] = []
     for i, ((j, a, b), es) in enumerate(zip(gaps_, errors, strict=True)):
+        part: dict[str, Any] = {"joint": j, "start": a, "stop": b, "pseudo": [], "similar": None}
+        if es:
+            k = first[i]
+            part["pseudo"] = [
+                (pa, pb, e, float(np.sqrt(_ratio(chord[k], chord[k + 1 + q], _CHORD_FLOOR)
+                                          * _ratio(speed[k], speed[k + 1 + q], _SPEED_FLOOR))))
+                for q, (pa, pb, e) in enumerate(es)]
+            ps = spans[k][2]
+            part["measures"] = {
+                "chord": [float(chord[k + q]) for q in range(1 + len(es))],
+                "speed": [float(speed[k + q]) for q in range(1 + len(es))],
+                "chord_noise": float(np.mean(noise[ps])) if ps else float("nan"),
+                "speed_noise": float(noise[j] / dt)}
+        else:
+            part["similar"] = like(j, b - a)
+        out.append(part)
+    return out
+
+
+def combine_parts(parts: list[dict[str, Any]], /) -> list[dict[str, Any]]:
+    """The entries of :func:`expected_errors` from :func:`expected_error_parts`."""
+    out: list[dict[str, Any]] = []
+    for p in parts:
+        j, a, b, es = p["joint"], p["start"], p["stop"], p["pseudo"]
         src: str | None = "pseudo-gaps beside it"
         if es:
+            if any(pb - pa < b - a for pa, pb, _e, _r in es):
+                src = "shorter pseudo-gaps beside it"
             # each pseudo-gap's error, rescaled by how much harder the gap looks than it
-            # (the geometric mean of the two difficulty ratios: error taken as proportional)
-            k = first[i]
-            v: float | None = float(np.mean([
-                e * np.sqrt(_ratio(chord[k], chord[k + 1 + q], _CHORD_FLOOR)
-                            * _ratio(speed[k], speed[k + 1 + q], _SPEED_FLOOR))
-                for q, (_pa, _pb, e) in enumerate(es)]))
+            v: float | None = float(np.mean([e * r for _pa, _pb, e, r in es]))
         else:
-            v = like(j, b - a)
+            v = p["similar"]
             src = "similar gaps" if v is not None else None
         out.append({"joint": j, "start": a, "stop": b,
                     "expected_error_mm": None if v is None else round(1000.0 * v, 2),

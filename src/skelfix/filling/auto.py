@@ -23,7 +23,7 @@ from ..skeleton import Skeleton
 from . import get_method, methods, register
 from ._base import FillMethod
 
-__all__ = ["Auto", "pseudo_spans", "MARGIN"]
+__all__ = ["Auto", "pseudo_spans", "fallback_spans", "MARGIN"]
 
 #: observed frames kept between a gap and the pseudo-gaps cut beside it
 MARGIN = 4
@@ -57,6 +57,29 @@ def pseudo_spans(observed: NDArray[np.bool_], fillable: NDArray[np.bool_], /, pe
             gaps_.append((j, a, b))
             spans.append(mine)
     return gaps_, spans, mask
+
+
+def fallback_spans(observed: NDArray[np.bool_], j: int, a: int, b: int,
+                    csum: NDArray[np.int64]) -> list[tuple[int, int]]:
+    """Shorter pseudo-gaps (3/4, then 1/2 of the gap's length, at least 3 frames) beside gap
+    ``a .. b-1`` of joint ``j`` that has no same-length one (:func:`pseudo_spans`), ``MARGIN``
+    frames from it, the span and its two edge frames observed; ``csum`` is the cumulative count of
+    ``observed`` with a leading row of zeros. Used by ``average`` and the expected error."""
+    n = observed.shape[0]
+    m = b - a
+    for L in sorted({max(3, (3 * m) // 4), max(3, m // 2)}, reverse=True):
+        if L >= m:
+            continue
+        out = []
+        for pa in (a - L - MARGIN, b + MARGIN):
+            pb = pa + L
+            lo, hi = pa - 1, pb + 1
+            if lo >= 0 and hi <= n - 1 and csum[hi + 1, j] - csum[lo, j] == hi + 1 - lo:
+                out.append((pa, pb))
+        if out:
+            return out
+    return []
+
 
 
 @register

@@ -62,7 +62,8 @@ from ..flags import runs
 from ..skeleton import Skeleton
 from . import register
 from ._base import FillMethod
-from .auto import MARGIN, pseudo_spans
+from .auto import fallback_spans as _fallback_spans
+from .auto import pseudo_spans
 
 __all__ = ["Average", "CANDIDATES", "PseudoFills"]
 
@@ -91,25 +92,6 @@ _EXCLUDED = frozenset({"average", "auto"})
 
 def _is_num(v: object) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
-
-
-def _fallback_spans(observed: NDArray[np.bool_], j: int, a: int, b: int,
-                    csum: NDArray[np.int64]) -> list[tuple[int, int]]:
-    """Shorter pseudo-gaps (3/4, then 1/2 of the gap's length) beside a gap that has no same-length one."""
-    n = observed.shape[0]
-    m = b - a
-    for L in sorted({max(3, (3 * m) // 4), max(3, m // 2)}, reverse=True):
-        if L >= m:
-            continue
-        out = []
-        for pa in (a - L - MARGIN, b + MARGIN):
-            pb = pa + L
-            lo, hi = pa - 1, pb + 1
-            if lo >= 0 and hi <= n - 1 and csum[hi + 1, j] - csum[lo, j] == hi + 1 - lo:
-                out.append((pa, pb))
-        if out:
-            return out
-    return []
 
 
 def _flat_samples(a: NDArray[np.int64], b: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -477,7 +459,6 @@ class Average(FillMethod):
         n, nj = fillable.shape
         obs = ~np.isnan(pos[..., 0])
         gaps_, spans, pmask = pseudo_spans(obs, fillable, 1)
-        regular = np.array([bool(s) for s in spans], dtype=bool)   # pseudo-gaps of pseudo_spans
         csum = np.vstack([np.zeros((1, nj), dtype=np.int64), np.cumsum(obs, axis=0)])
         for i, (j, a, b) in enumerate(gaps_):
             if not spans[i]:
@@ -633,7 +614,9 @@ class Average(FillMethod):
                         for k in range(nc)], axis=1)
         w_s, done_s = _weights(sc_s, run_s & (bad == 0), self.prune, self.power)
         comb_s = _blend(w_s, done_s, pest, sp_a, sp_b, s_rows, s_span, matched)
-        keep_s = done_s[s_span] & regular[sp_gap][s_span]
+        # every pseudo-gap, the shorter ones of a gap without room for its length too (the
+        # expected error measures it on the same ones: fallback_spans)
+        keep_s = done_s[s_span]
         return out, PseudoFills(key=key, rows=s_rows[keep_s], cols=s_cols[keep_s],
                                 values=comb_s[keep_s])
 
