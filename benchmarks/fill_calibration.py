@@ -35,7 +35,7 @@ from skelfix import Motion
 from skelfix.bench.data import load
 from skelfix.bench.gaps import simulate_cases
 from skelfix.constrain import bone_lengths, length_stats, unfilled_lengths
-from skelfix.expected_error import PER_SIDE, combine_parts, expected_error_parts
+from skelfix.expected_error import combine_parts, expected_error_parts
 from skelfix.filling import get_method
 from skelfix.flags import runs
 
@@ -51,8 +51,9 @@ def main() -> None:
     ap.add_argument("--constrain", action="store_true",
                     help="score and predict after the bone-length constraint (as skelfix.repair)")
     ap.add_argument("--groups", nargs="+", default=None, help="only these groups")
-    ap.add_argument("--per-side", type=int, default=PER_SIDE,
-                    help="pseudo-gaps on each side of a gap (expected_errors' per_side)")
+    ap.add_argument("--per-side", type=int, default=None,
+                    help="pseudo-gaps on each side of a gap (expected_errors' per_side; default "
+                         "as skelfix.repair)")
     ap.add_argument("--json", default=None,
                     help="write one record per filled run (expected, actual, its pseudo-gaps) here")
     args = ap.parse_args()

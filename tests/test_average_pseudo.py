@@ -50,14 +50,15 @@ def test_one_candidate_average_gives_the_candidates_own_expected_errors():
     wrote = fill & np.isfinite(est).all(axis=2)
     assert own_pseudo_fills(avg, pos, wrote) is not None
     got = _by_gap(expected_errors(m, wrote, avg, constrain=False))
-    ref = _by_gap(expected_errors(m, wrote, get_method("pchip"), constrain=False))
+    # (average's own fills are one pseudo-gap a side: OWN_PER_SIDE)
+    ref = _by_gap(expected_errors(m, wrote, get_method("pchip"), constrain=False, per_side=1))
     assert got.keys() == ref.keys() and len(got) == len(SPANS)
     for k in ref:
         assert ref[k] > 0.5
         np.testing.assert_allclose(got[k], ref[k], rtol=1e-9)
     # with the constraint too
     got_c = _by_gap(expected_errors(m, wrote, avg))
-    ref_c = _by_gap(expected_errors(m, wrote, get_method("pchip")))
+    ref_c = _by_gap(expected_errors(m, wrote, get_method("pchip"), per_side=1))
     for k in ref_c:
         np.testing.assert_allclose(got_c[k], ref_c[k], rtol=1e-9)
 

@@ -71,6 +71,83 @@ def test_average_hands_over_its_fills_of_the_shorter_pseudo_gaps():
     for pa, pb, _e in spans:
         assert np.isfinite(own[pa:pb, 7]).all()      # every shorter pseudo-gap was handed over
     (got,) = expected_errors(m, wrote, avg, constrain=False)
-    (ref,) = expected_errors(m, wrote, get_method("pchip"), constrain=False)
+    (ref,) = expected_errors(m, wrote, get_method("pchip"), constrain=False, per_side=1)
     assert got["expected_error_from"] == "shorter pseudo-gaps beside it"
     assert got["expected_error_mm"] == pytest.approx(ref["expected_error_mm"], rel=1e-9)
+
+
+def test_two_pseudo_gaps_a_side_filled_ring_by_ring():
+    """Four pseudo-gaps of a gap where there is room (PER_SIDE = 2); those one length away are
+    filled as with one a side (the ones further out stay observed meanwhile), and those two
+    lengths away in a call of their own."""
+    sk, t, truth = _take(300, seed=2)
+    cut = np.zeros(truth.shape[:2], dtype=bool)
+    cut[140:152, 7] = True
+    cut[100:106, 11] = True
+    pos = truth.copy()
+    pos[cut] = np.nan
+    m = Motion(positions=pos, time=t, skeleton=sk)
+    fm = get_method("dsra")
+    gaps, two = pseudo_gap_errors(m, cut, fm, constrain=False)
+    _g1, one = pseudo_gap_errors(m, cut, fm, constrain=False, per_side=1)
+    assert [len(es) for es in two] == [4, 4] and [len(es) for es in one] == [2, 2]
+    for es1, es2 in zip(one, two, strict=True):
+        near = [e for e in es2 if e[:2] in {x[:2] for x in es1}]
+        assert near == es1        # the same fills, bit for bit
+    # not trivially so: hiding all four at once changes the near ones' fills
+    hide = np.zeros_like(cut)
+    for (j, _a, _b), es in zip(gaps, two, strict=True):
+        for pa, pb, _e in es:
+            hide[pa:pb, j] = True
+    hid = pos.copy()
+    hid[hide] = np.nan
+    est = fm.fill_array(hid, t, fillable=hide, skeleton=sk)
+    at_once = [float(np.linalg.norm(est[pa:pb, j] - truth[pa:pb, j], axis=1).mean())
+               for (j, _a, _b), es in zip(gaps, one, strict=True) for pa, pb, _e in es]
+    assert not np.allclose(at_once, [e for es in one for _pa, _pb, e in es], rtol=1e-6, atol=0)
+
+
+def test_the_takes_noise_is_measured_apart_from_its_motion():
+    from skelfix.expected_error import _Spans
+
+    n = 600
+    t = np.arange(n) / FPS
+    sk = skeletons.get("kinect_v1")
+    ang = 2 * np.pi * 1.0 * t
+    clean = np.zeros((n, sk.n_joints, 3))
+    clean[:, :, 0] = 0.3 * np.cos(ang)[:, None]           # a fast arm: 1.9 m/s, 63 mm a frame
+    clean[:, :, 1] = 0.3 * np.sin(ang)[:, None]
+    s = 0.002
+    noisy = clean + np.random.default_rng(0).normal(scale=s, size=clean.shape)
+    got = _Spans(noisy, t, sk.parents).noise()
+    np.testing.assert_allclose(got, 1.54 * s, rtol=0.12)   # the median 3-D size of the noise
+    assert np.all(_Spans(clean, t, sk.parents).noise() < 0.05 * s)   # the motion is not noise
+    # (a one-frame chord would count 6.6 mm of it: the sagitta of the turn over two frames)
+
+
+def test_difficulty_below_the_noise_is_not_rescaled():
+    """A still joint seen with 3 mm of noise: the gap and its pseudo-gaps differ only by noise, so
+    their difficulty ratios stay near 1 (with floors of 0.1 mm and 0.01 m/s, the least ones, the
+    ratios of two noise values spread far wider)."""
+    from skelfix.expected_error import expected_error_parts
+
+    n = 400
+    t = np.arange(n) / FPS
+    sk = skeletons.get("kinect_v1")
+    rng = np.random.default_rng(3)
+    pos = rng.normal(size=(1, sk.n_joints, 3)) * 0.3 + rng.normal(scale=0.003, size=(n, sk.n_joints, 3))
+    cut = np.zeros((n, sk.n_joints), dtype=bool)
+    for a in range(40, 360, 40):
+        cut[a:a + 6, 7] = True
+    hidden = pos.copy()
+    hidden[cut] = np.nan
+    parts = expected_error_parts(Motion(positions=hidden, time=t, skeleton=sk), cut,
+                                 get_method("linear"), constrain=False)
+    ratios = np.array([r for p in parts for _pa, _pb, _e, r in p["pseudo"]])
+    assert ratios.size >= 16
+    assert np.all((ratios > 0.6) & (ratios < 1.6))
+    least = np.array([np.sqrt((p["measures"]["chord"][0] + 1e-4) / (c + 1e-4)
+                              * (p["measures"]["speed"][0] + 1e-2) / (v + 1e-2))
+                      for p in parts for c, v in zip(p["measures"]["chord"][1:],
+                                                     p["measures"]["speed"][1:], strict=True)])
+    assert np.abs(np.log(least)).max() > 1.5 * np.abs(np.log(ratios)).max()

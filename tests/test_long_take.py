@@ -40,9 +40,10 @@ SQUAT = ("azure_kinect", "sevivi", "squatting.csv.gz")
 #: code before the issue-12 memory work (main at 46292af, issue 10's kept samples constrained and
 #: its expected error included) and unchanged by it (the same digests from the merged code);
 #: regenerated for issue 10's chain solve of the constraint (branch chain), which changes the
-#: constrained values on purpose
+#: constrained values on purpose; the report's again for issue 10's expected error (branch
+#: err-honest: two pseudo-gaps a side, the noise floors), whose written positions are unchanged
 DIGESTS = {"r.json": "05b0d7af2d4c476c", "r.csv": "23022f4bc8a9df0d", "r.bvh": "deca3fd4ac9ec576",
-           "rep.json": "ca1a6e8bdf9d77d1"}
+           "rep.json": "4374ead00e0d771e"}
 
 
 def _norm(obj: object) -> object:
@@ -129,11 +130,12 @@ def test_expected_errors_with_source_are_the_same_and_consume_only_the_masked_co
     plain = expected_errors(masked, wrote, fm, lengths=lengths, stats=stats)
     assert plain == expected_errors(masked, wrote, Spy(), lengths=lengths, stats=stats)
     keep = np.array(masked.positions, copy=True)
-    assert plain and given == [False]                                  # a copy without source
+    # a copy without source, one call per ring of pseudo-gaps (k = 1, 2 lengths away)
+    assert plain and given == [False, False]
     m_in = np.array(m.positions, copy=True)
     lean = expected_errors(masked, wrote, Spy(), lengths=lengths, stats=stats, source=m)
     assert lean == plain
-    assert given == [False, True]                                      # masked's array was the scratch
+    assert given == [False, False, True, True]                         # masked's array was the scratch
     np.testing.assert_array_equal(m.positions, m_in)                  # the source is never written
     np.testing.assert_array_equal(masked.positions, keep)             # and masked is put back
     assert not masked.positions.flags.writeable

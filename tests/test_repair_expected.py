@@ -40,9 +40,9 @@ def test_every_filled_span_gets_an_expected_error_and_it_can_be_switched_off():
 
 
 @pytest.mark.parametrize(("joint", "span", "source", "n_pseudo"), [
-    (7, (5, 10), "pseudo-gaps beside it", 1),   # no room before (start of recording): only after
+    (7, (5, 10), "pseudo-gaps beside it", 2),   # no room before (start of recording): two after
     (8, (3, 8), "similar gaps", 0),             # no room either side: joint 7's pseudo-gap is used
-    (9, (30, 35), "pseudo-gaps beside it", 2),
+    (9, (30, 35), "pseudo-gaps beside it", 4),  # two a side (expected_error.PER_SIDE)
 ])
 def test_expected_error_sources(joint, span, source, n_pseudo):
     m = _moving()

@@ -114,7 +114,7 @@ def test_expected_error_equals_a_known_error(m_frames):
     chord = np.stack([np.full(m_frames, np.cos(half)), (2 * s_k - 1) * np.sin(half)], axis=1)
     assert actual == pytest.approx(1000 * 0.3 * np.linalg.norm(arc - chord, axis=1).mean(), rel=1e-6)
     (e,) = expected_errors(masked, cut, fm, constrain=False)
-    assert e["n_pseudo_gaps"] == 2
+    assert e["n_pseudo_gaps"] == 4          # two a side (PER_SIDE)
     assert e["expected_error_mm"] == pytest.approx(actual, rel=1e-3, abs=0.01)
 
 
@@ -138,9 +138,9 @@ def test_pseudo_gaps_in_slower_motion_are_scaled_to_the_gap():
     fm = get_method("linear")
     est = fm.fill_array(pos.copy(), t, fillable=cut, skeleton=sk)
     actual = 1000 * np.linalg.norm(est[cut] - truth[cut], axis=1).mean()
-    (e,) = expected_errors(masked, cut, fm, constrain=False)
+    (e,) = expected_errors(masked, cut, fm, constrain=False, per_side=1)
     assert e["n_pseudo_gaps"] == 1
-    ((pa, pb, raw),) = pseudo_gap_errors(masked, cut, fm, constrain=False)[1][0]
+    ((pa, pb, raw),) = pseudo_gap_errors(masked, cut, fm, constrain=False, per_side=1)[1][0]
     assert 1000 * raw > 1.5 * actual
     assert e["expected_error_mm"] == pytest.approx(actual, rel=0.15)
     ps, chord, speed = span_difficulty(pos, t, sk.parents, 1, 3, 11)

@@ -1,12 +1,18 @@
 """The expected error of every span :func:`skelfix.repair` fills: what it writes, constraint included.
 
 The fill method that filled the real gaps fills *pseudo-gaps* once more: same-joint, same-length
-stretches of observed data cut beside each gap (:func:`skelfix.filling.auto.pseudo_spans`), with
-the real gaps missing as they were. The same bone-length constraint stage the repair runs is
-applied to those fills, with the length statistics the repair measured on the take
-(:func:`skelfix.constrain.length_stats`, passed in, not measured twice), and the 3-D error of each
-pseudo-gap against the hidden samples is one measurement of what the method does to this joint,
-for this length, in this part of the take.
+stretches of observed data cut beside each gap (:func:`skelfix.filling.auto.pseudo_spans`), two a
+side where there is room (:data:`PER_SIDE`), with the real gaps missing as they were. Those one
+gap length away are filled together, then those two lengths away (the nearer ones observed again):
+a pseudo-gap is never filled with another pseudo-gap of its gap on its far side, which would make
+it harder than the gap itself. A gap without room for one of its length is measured on shorter
+ones beside it (:func:`skelfix.filling.auto.fallback_spans`, as ``average`` scores it). The same
+bone-length constraint stage the repair runs is applied to those fills, with the length
+statistics the repair measured on the take (:func:`skelfix.constrain.length_stats`, passed in,
+not measured twice), and the 3-D error of each pseudo-gap against the hidden samples is one
+measurement of what the method does to this joint, for this length, in this part of the take.
+``average`` hands over its own fills of its pseudo-gaps (one a side) instead
+(:func:`own_pseudo_fills`).
 
 Pseudo-gaps are the same length and the same joint, but not the same motion: a gap in a fast kick
 is harder than the slow stretch beside it. Each pseudo-gap's error is therefore rescaled by how much
@@ -15,8 +21,10 @@ harder the gap's span looks than the pseudo-gap's, measured on what is observed 
 throughout the gap (how far their motion departs from the straight line between the span's edges),
 and the gap's joint itself at the span's edges (its speed there). The error is taken as
 proportional to the difficulty, and the difficulty ratio as the geometric mean of those two ratios,
-each an imperfect view of the same thing; nothing is fitted. The gap's expected error is the mean
-of its rescaled pseudo-gap errors.
+each an imperfect view of the same thing; each measure is floored at what the take's own noise
+makes of it (:meth:`_Spans.noise`, measured on the take: a ratio of two noise values says nothing
+of difficulty); nothing is fitted. The gap's expected error is the mean of its rescaled pseudo-gap
+errors.
 """
 
 from __future__ import annotations
@@ -28,15 +36,21 @@ from numpy.typing import NDArray
 
 from ._errors import check_param
 from .constrain import LengthStats, bone_lengths
-from .filling.auto import fallback_spans, pseudo_spans
+from .filling.auto import MARGIN, fallback_spans, pseudo_spans
 from .motion import Motion
 
-__all__ = ["expected_errors", "pseudo_gap_errors", "own_pseudo_fills", "span_difficulty", "PER_SIDE"]
+__all__ = ["expected_errors", "expected_error_parts", "combine_parts", "pseudo_gap_errors",
+           "own_pseudo_fills", "span_difficulty", "PER_SIDE", "OWN_PER_SIDE"]
 
 #: pseudo-gaps cut on each side of a gap (``k * (length + MARGIN)`` frames away, ``k = 1 ..``)
-PER_SIDE = 1
-#: floors of the two difficulty measures (m, m/s): below the noise of any tracker, they keep a
-#: still span from dividing by zero
+#: for a method run on them: two a side, four measurements of a gap where there is room (one a
+#: side, two measurements, left the estimate too noisy for its rank correlation and its share under
+#: 2x on the bench, docs/benchmarks.md "Issue 10: the expected error, honest")
+PER_SIDE = 2
+#: pseudo-gaps a side of a method's own fills (``average``: the one a side it scores on)
+OWN_PER_SIDE = 1
+#: least floors of the two difficulty measures (m, m/s), under the take's own noise floors
+#: (:meth:`_Spans.noise`): they keep a still take from dividing by zero
 _CHORD_FLOOR = 1e-4
 _SPEED_FLOOR = 1e-2
 
@@ -66,7 +80,7 @@ def pseudo_gap_errors(
     constrain: bool = True,
     lengths: NDArray[np.float64] | None = None,
     stats: LengthStats | None = None,
-    per_side: int = PER_SIDE,
+    per_side: int | None = None,
     source: Motion | None = None,
 ) -> tuple[list[tuple[int, int, int]], list[list[tuple[int, int, float]]]]:
     """The pseudo-gaps of every filled run and the error (m) ``method`` makes on each.
@@ -81,11 +95,17 @@ def pseudo_gap_errors(
     values read from ``source``, and ``masked``'s array is put back as it was before returning.
     """
     check_param("pseudo_gap_errors", "per_side", per_side,
-                isinstance(per_side, int) and not isinstance(per_side, bool) and per_side >= 1,
-                "an int >= 1")
+                per_side is None or (isinstance(per_side, int) and not isinstance(per_side, bool)
+                                     and per_side >= 1), "None or an int >= 1")
     pos = np.asarray(masked.positions)
     n, nj = pos.shape[:2]
     present = ~np.isnan(pos[..., 0])
+    # a method that already filled pseudo-gaps beside the gaps while filling them (``average``,
+    # one a side) hands its fill over instead of being run again (see own_pseudo_fills)
+    own = (own_pseudo_fills(method, pos, wrote) if per_side in (None, OWN_PER_SIDE) and wrote.any()
+           else None)
+    if per_side is None:
+        per_side = OWN_PER_SIDE if own is not None else PER_SIDE
     gaps_, spans, pseudo = pseudo_spans(present, np.asarray(wrote, dtype=bool), per_side)
     # a gap without room for a same-length pseudo-gap (a long gap in a short take, or beside other
     # missing data) is measured on shorter ones beside it, as ``average`` scores it (its own
@@ -103,67 +123,88 @@ def pseudo_gap_errors(
     consume = (source is not None and pos.flags.owndata and pos.dtype == np.float64
                and not np.shares_memory(pos, source.positions))
     truth = np.asarray(source.positions) if consume and source is not None else pos
-    vals = np.zeros(0)
-    fi = ji = np.zeros(0, dtype=np.intp)
-    # a method that already filled these pseudo-gaps while filling the gaps (``average``) hands
-    # its fill over instead of being run again (see own_pseudo_fills)
-    own = own_pseudo_fills(method, pos, wrote) if per_side == PER_SIDE and pseudo.any() else None
     if own is not None:
         consume = False   # nothing is hidden: masked's array is only read
         truth = pos
-    if pseudo.any():
-        if own is not None:
-            est = own
-        else:
-            # (memory: the method gets the hidden copy itself, or masked's own array with ``source``,
-            # and the constraint works in place on its fill, see docs/benchmarks.md "Long takes")
-            if consume:
-                hid = pos
-                hid.setflags(write=True)   # ours alone (see source); put back below
+
+    def measure(hide: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[Any]]:
+        """The pseudo-gaps ``hide`` filled at once (or the method's own fills): per joint and
+        frame the error, and the cumulative count of unmeasured frames."""
+        vals = np.zeros(0)
+        fi = ji = np.zeros(0, dtype=np.intp)
+        if hide.any():
+            if own is not None:
+                est = own
             else:
-                hid = np.array(pos, copy=True)
-            hid[pseudo] = np.nan
-            est = np.asarray(method.fill_array(hid, masked.time, fillable=pseudo,
-                                               skeleton=masked.skeleton), dtype=np.float64)
-            del hid   # the method may have written into it: the hidden values are masked's with NaN at pseudo
-        ok = pseudo & np.isfinite(est).all(axis=2)
-        if constrain and ok.any():
-            if not est.flags.writeable or not est.flags.owndata:
-                est = est.copy()
-            np.copyto(est, truth, where=(~ok & present)[..., None])
-            est[~present | (pseudo & ~ok)] = np.nan
-            est.setflags(write=False)
-            tmp = masked.replace(positions=est, filled=np.asarray(masked.filled) | ok,
-                                 op="pseudo_fill", params={})
+                # (memory: the method gets the hidden copy itself, or masked's own array with
+                # ``source``, and the constraint works in place on its fill, see
+                # docs/benchmarks.md "Long takes")
+                if consume:
+                    hid = pos
+                    hid.setflags(write=True)   # ours alone (see source); put back below
+                else:
+                    hid = np.array(pos, copy=True)
+                hid[hide] = np.nan
+                est = np.asarray(method.fill_array(hid, masked.time, fillable=hide,
+                                                   skeleton=masked.skeleton), dtype=np.float64)
+                del hid   # the method may have written into it: masked's values, NaN at hide
+            ok = hide & np.isfinite(est).all(axis=2)
+            if constrain and ok.any():
+                if not est.flags.writeable or not est.flags.owndata:
+                    est = est.copy()
+                np.copyto(est, truth, where=(~ok & present)[..., None])
+                est[~present | (hide & ~ok)] = np.nan
+                est.setflags(write=False)
+                tmp = masked.replace(positions=est, filled=np.asarray(masked.filled) | ok,
+                                     op="pseudo_fill", params={})
+                del est
+                est = np.asarray(bone_lengths(tmp, lengths=lengths, stats=stats,
+                                              in_place=True).positions)
+                del tmp
+            fi, ji = np.nonzero(ok)
+            vals = np.linalg.norm(est[fi, ji] - truth[fi, ji], axis=1)
             del est
-            est = np.asarray(bone_lengths(tmp, lengths=lengths, stats=stats, in_place=True).positions)
-            del tmp
-        fi, ji = np.nonzero(ok)
-        vals = np.linalg.norm(est[fi, ji] - truth[fi, ji], axis=1)
-        del est
-        if consume:
-            # masked as it was (its values are source's where present, NaN elsewhere): the
-            # difficulty of the spans is measured on it afterwards (the method may have returned
-            # the array itself, and the constraint made its result read-only)
-            pos.setflags(write=True)
-            np.copyto(pos, truth, where=present[..., None])
-            pos[~present] = np.nan
-            pos.setflags(write=False)
-    # per joint, contiguous, made only now that the fill is freed: the error of every measured
-    # pseudo-gap frame, and the cumulative count of unmeasured frames (a span is complete when 0)
-    err_t = np.full((nj, n), np.nan)
-    err_t[ji, fi] = vals
-    del vals, fi, ji
-    n_bad = np.zeros((nj, n + 1), dtype=np.int32 if n < 2**31 - 1 else np.int64)
-    np.cumsum(~np.isfinite(err_t), axis=1, out=n_bad[:, 1:])
-    errors: list[list[tuple[int, int, float]]] = []
-    for (j, _a, _b), mine in zip(gaps_, spans, strict=True):
-        es = []
-        for pa, pb in mine:
-            if n_bad[j, pb] == n_bad[j, pa]:
-                e = err_t[j, pa:pb]
-                es.append((pa, pb, float(e.sum() / e.size)))   # = e.mean()
-        errors.append(es)
+            if consume:
+                # masked as it was (its values are source's where present, NaN elsewhere): the
+                # difficulty of the spans is measured on it afterwards (the method may have
+                # returned the array itself, and the constraint made its result read-only)
+                pos.setflags(write=True)
+                np.copyto(pos, truth, where=present[..., None])
+                pos[~present] = np.nan
+                pos.setflags(write=False)
+        # per joint, contiguous, made only now that the fill is freed: the error of every measured
+        # pseudo-gap frame, and the cumulative count of unmeasured frames (complete when 0)
+        err_t = np.full((nj, n), np.nan)
+        err_t[ji, fi] = vals
+        del vals, fi, ji
+        n_bad = np.zeros((nj, n + 1), dtype=np.int32 if n < 2**31 - 1 else np.int64)
+        np.cumsum(~np.isfinite(err_t), axis=1, out=n_bad[:, 1:])
+        return err_t, n_bad
+
+    # the pseudo-gaps ``k`` lengths away are filled together, ring by ring (``k = 1`` and the
+    # shorter ones first): a pseudo-gap has the real gap beside it missing, as now, but not another
+    # pseudo-gap of the same gap on its other side (that would make it harder than the real gap,
+    # whose pseudo-gaps are observed while it is filled)
+    ring = [[1 if pb - pa < b - a else max(1, int(round(abs(pa - a) / (b - a + MARGIN))))
+             for pa, pb in mine] for (_j, a, b), mine in zip(gaps_, spans, strict=True)]
+    found: dict[tuple[int, int, int], float] = {}
+    for k in range(1, per_side + 1):
+        hide = np.zeros_like(pseudo)
+        for (j, _a, _b), mine, rk in zip(gaps_, spans, ring, strict=True):
+            for (pa, pb), r in zip(mine, rk, strict=True):
+                if r == k:
+                    hide[pa:pb, j] = True
+        if not hide.any():
+            continue
+        err_t, n_bad = measure(hide)
+        for (j, _a, _b), mine, rk in zip(gaps_, spans, ring, strict=True):
+            for (pa, pb), r in zip(mine, rk, strict=True):
+                if r == k and n_bad[j, pb] == n_bad[j, pa]:
+                    e = err_t[j, pa:pb]
+                    found[(j, pa, pb)] = float(e.sum() / e.size)   # = e.mean()
+        del err_t, n_bad
+    errors = [[(pa, pb, found[(j, pa, pb)]) for pa, pb in mine if (j, pa, pb) in found]
+              for (j, _a, _b), mine in zip(gaps_, spans, strict=True)]
     return gaps_, errors
 
 
@@ -186,25 +227,27 @@ class _Spans:
                 self.adj[int(p)].append(c)
 
     def noise(self) -> NDArray[np.float64]:
-        """Per joint, the median over the take of its one-frame chord: the distance of a sample
-        from the straight line between its two neighbours (m; NaN for a joint never known in three
-        frames running). It is what the chord measure of :meth:`chords` is at the smallest span,
-        the tracker's noise (and the motion's curvature at one frame) in one number: two spans'
-        chords differ in a meaningful way only above it."""
-        if getattr(self, "_noise", None) is not None:
-            return self._noise
+        """Per joint, the tracker's noise in this take (m): the median 3-D norm of the fourth
+        difference of its positions over five frames running, over ``sqrt(70)`` (the fourth
+        difference of white noise of deviation ``s`` has deviation ``sqrt(70) s``, so this is the
+        median 3-D size of one noise sample, 1.54 ``s``; the fourth difference of human motion
+        sampled at a tracker's rate is far smaller, so the motion does not count as noise).
+        NaN for a joint never known in five frames running. Two spans' chords, or speeds, differ
+        in a meaningful way only above what this noise makes of them (see :func:`expected_error_parts`)."""
+        cached: NDArray[np.float64] | None = getattr(self, "_noise", None)
+        if cached is not None:
+            return cached
         n, nj = self.pos.shape[:2]
         out = np.full(nj, np.nan)
-        if n >= 3:
-            t = self.t
-            w = ((t[1:-1] - t[:-2]) / np.where(t[2:] > t[:-2], t[2:] - t[:-2], 1.0))[:, None]
+        if n >= 5:
             for u in range(nj):   # (memory: one joint's frames at a time on a long take)
                 x = self.pos[:, u]
-                d = np.linalg.norm(x[1:-1] - (x[:-2] * (1.0 - w) + x[2:] * w), axis=1)
+                d = np.linalg.norm(x[4:] - 4.0 * x[3:-1] + 6.0 * x[2:-2] - 4.0 * x[1:-3] + x[:-4],
+                                   axis=1)
                 d = d[np.isfinite(d)]
                 if d.size:
-                    out[u] = float(np.median(d))
-        self._noise: NDArray[np.float64] | None = out
+                    out[u] = float(np.median(d)) / np.sqrt(70.0)
+        self._noise = out
         return out
 
     def observed(self, u: int, lo: int, hi: int) -> bool:
@@ -323,7 +366,7 @@ def expected_errors(
     constrain: bool = True,
     lengths: NDArray[np.float64] | None = None,
     stats: LengthStats | None = None,
-    per_side: int = PER_SIDE,
+    per_side: int | None = None,
     source: Motion | None = None,
 ) -> list[dict[str, Any]]:
     """Expected error of every filled run, measured by filling pseudo-gaps cut beside it.
@@ -331,9 +374,11 @@ def expected_errors(
     For each run of ``wrote`` (joint ``j``, frames ``a .. b-1``, ``m = b - a``) the same-length
     spans shifted by ``k * (m + 4)`` frames before and after it (``k = 1 .. per_side``) are hidden
     when they (and their two edge frames) are observed for that joint
-    (:func:`skelfix.filling.auto.pseudo_spans`). Because the shift depends only on the length,
-    joints that lost the same frames (a limb chain) get pseudo-gaps that hide the same frames too.
-    All pseudo-gaps are filled with ``method`` in one call (the real gaps stay missing, as they
+    (:func:`skelfix.filling.auto.pseudo_spans`); a run with none gets the shorter ones of
+    :func:`skelfix.filling.auto.fallback_spans` (3/4, else 1/2 of its length). Because the shift
+    depends only on the length, joints that lost the same frames (a limb chain) get pseudo-gaps
+    that hide the same frames too. All pseudo-gaps are filled with ``method`` in one call (the
+    real gaps stay missing, as they
     are during the real fill), the bone-length constraint is applied when ``constrain`` (with the
     real pass's ``lengths`` and ``stats``), and the mean 3-D distance to the hidden truth over
     each pseudo-gap is its error (:func:`pseudo_gap_errors`). The run's expected error is the mean
@@ -357,7 +402,9 @@ def expected_errors(
         Bone-length statistics for the constraint (:func:`skelfix.constrain.length_stats`;
         default: measured on the pseudo-gap fill).
     per_side
-        Pseudo-gaps on each side of a gap (default :data:`PER_SIDE`).
+        Pseudo-gaps on each side of a gap. Default: :data:`PER_SIDE` for a method run on them,
+        :data:`OWN_PER_SIDE` for one that hands its own fills over (``average``); any other value
+        runs the method on them.
     source
         The motion ``masked`` was made from by setting samples to NaN (:func:`skelfix.detect.mask`),
         for a caller that made ``masked`` for this call alone: the pseudo-gaps are then hidden in
@@ -387,7 +434,7 @@ def expected_error_parts(
     constrain: bool = True,
     lengths: NDArray[np.float64] | None = None,
     stats: LengthStats | None = None,
-    per_side: int = PER_SIDE,
+    per_side: int | None = None,
     source: Motion | None = None,
 ) -> list[dict[str, Any]]:
     """What :func:`expected_errors` combines, per filled run: ``{"joint", "start", "stop",
@@ -432,16 +479,24 @@ def expected_error_parts(
         part: dict[str, Any] = {"joint": j, "start": a, "stop": b, "pseudo": [], "similar": None}
         if es:
             k = first[i]
-            part["pseudo"] = [
-                (pa, pb, e, float(np.sqrt(_ratio(chord[k], chord[k + 1 + q], _CHORD_FLOOR)
-                                          * _ratio(speed[k], speed[k + 1 + q], _SPEED_FLOOR))))
-                for q, (pa, pb, e) in enumerate(es)]
             ps = spans[k][2]
+            # the floors: what the take's noise makes of each measure (the distance of a noisy
+            # sample from the mid-point of its two neighbours, sqrt(1.5) times the noise, for the
+            # partners' chord; a frame step's, sqrt(2) times, per frame for the joint's speed);
+            # below them a difference in difficulty is not measured (the constants are a last
+            # resort: a still or noiseless take)
+            c_noise = float(np.sqrt(1.5) * np.mean(noise[ps])) if ps else float("nan")
+            s_noise = float(np.sqrt(2.0) * noise[j] / dt)
+            cf = max(c_noise, _CHORD_FLOOR) if np.isfinite(c_noise) else _CHORD_FLOOR
+            sf = max(s_noise, _SPEED_FLOOR) if np.isfinite(s_noise) else _SPEED_FLOOR
+            part["pseudo"] = [
+                (pa, pb, e, float(np.sqrt(_ratio(chord[k], chord[k + 1 + q], cf)
+                                          * _ratio(speed[k], speed[k + 1 + q], sf))))
+                for q, (pa, pb, e) in enumerate(es)]
             part["measures"] = {
                 "chord": [float(chord[k + q]) for q in range(1 + len(es))],
                 "speed": [float(speed[k + q]) for q in range(1 + len(es))],
-                "chord_noise": float(np.mean(noise[ps])) if ps else float("nan"),
-                "speed_noise": float(noise[j] / dt)}
+                "chord_noise": c_noise, "speed_noise": s_noise}
         else:
             part["similar"] = like(j, b - a)
         out.append(part)
