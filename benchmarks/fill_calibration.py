@@ -48,6 +48,8 @@ def main() -> None:
     ap.add_argument("--gaps", type=int, nargs="+", default=[3, 6, 15, 30, 60])
     ap.add_argument("--patterns", nargs="+", default=["joint", "chain"])
     ap.add_argument("--method", default="dsra")
+    ap.add_argument("--method-param", action="append", default=[], metavar="NAME=VALUE",
+                    help="a parameter of the method (an int, float or string), e.g. pseudo_rings=2")
     ap.add_argument("--constrain", action="store_true",
                     help="score and predict after the bone-length constraint (as skelfix.repair)")
     ap.add_argument("--groups", nargs="+", default=None, help="only these groups")
@@ -57,7 +59,7 @@ def main() -> None:
     ap.add_argument("--json", default=None,
                     help="write one record per filled run (expected, actual, its pseudo-gaps) here")
     args = ap.parse_args()
-    fm = get_method(args.method)
+    fm = get_method(args.method, **dict(_param(p) for p in args.method_param))
     seqs, _ = load(args.data)
     if args.groups:
         seqs = [s for s in seqs if s.group in args.groups]
@@ -110,8 +112,8 @@ def main() -> None:
         with open(args.json, "w") as fh:
             json.dump({"method": args.method, "seed": args.seed, "constrain": args.constrain,
                        "records": records}, fh)
-    print(f"method={args.method} constrain={args.constrain} cases={len(cases)} reps={args.reps} "
-          f"seed={args.seed} cpu={time.process_time() - t0:.0f}s")
+    print(f"method={args.method} {' '.join(args.method_param)} constrain={args.constrain} "
+          f"cases={len(cases)} reps={args.reps} seed={args.seed} cpu={time.process_time() - t0:.0f}s")
     print(f"{'group':<8}{'gap':>4}{'runs':>6}{'exp mm':>8}{'act mm':>8}{'med act/exp':>12}"
           f"{'act<2exp':>10}{'spearman':>10}{'with exp':>10}")
     allp: dict[str, list[tuple[float, float]]] = defaultdict(list)
@@ -131,6 +133,16 @@ def main() -> None:
         print(f"{g:<8}{'all':>4}{len(p):>6}{np.mean(p[:, 0]):>8.1f}{np.mean(p[:, 1]):>8.1f}"
               f"{np.median(r):>12.3f}{np.mean(r < 2):>10.3f}"
               f"{spearmanr(p[:, 0], p[:, 1]).statistic:>10.3f}{len(p) / (len(p) + miss_g[g]):>10.3f}")
+
+
+def _param(text: str) -> tuple[str, object]:
+    name, _, value = text.partition("=")
+    for kind in (int, float):
+        try:
+            return name, kind(value)
+        except ValueError:
+            pass
+    return name, value
 
 
 def _ratios(p: np.ndarray) -> np.ndarray:

@@ -151,3 +151,29 @@ def test_difficulty_below_the_noise_is_not_rescaled():
                       for p in parts for c, v in zip(p["measures"]["chord"][1:],
                                                      p["measures"]["speed"][1:], strict=True)])
     assert np.abs(np.log(least)).max() > 1.5 * np.abs(np.log(ratios)).max()
+
+
+def test_average_with_two_rings_hands_over_both():
+    """``Average(pseudo_rings=2)`` also fills the pseudo-gaps two lengths away with each gap's own
+    weights; with one candidate those are the candidate's fills, so its expected errors are the
+    candidate's own with two a side (and its real fill is the same as with one ring)."""
+    sk, t, truth = _take(300, seed=4)
+    cut = np.zeros(truth.shape[:2], dtype=bool)
+    cut[140:152, 7] = True
+    cut[100:106, 11] = True
+    cut[200:215, 3] = True
+    pos = truth.copy()
+    pos[cut] = np.nan
+    m = Motion(positions=pos, time=t, skeleton=sk)
+    avg2 = get_method("average", candidates=("pchip",), pseudo_rings=2)
+    est2 = avg2.fill_array(pos.copy(), t, fillable=cut, skeleton=sk)
+    avg1 = get_method("average", candidates=("pchip",))
+    est1 = avg1.fill_array(pos.copy(), t, fillable=cut, skeleton=sk)
+    assert np.array_equal(est1, est2)
+    got = expected_errors(m, cut, avg2, constrain=False)
+    ref = expected_errors(m, cut, get_method("pchip"), constrain=False)   # two a side
+    assert [e["n_pseudo_gaps"] for e in got] == [e["n_pseudo_gaps"] for e in ref] == [4, 4, 4]
+    for g, r in zip(got, ref, strict=True):
+        assert g["expected_error_mm"] == pytest.approx(r["expected_error_mm"], rel=1e-9)
+    # with one ring it measures the nearer two only
+    assert [e["n_pseudo_gaps"] for e in expected_errors(m, cut, avg1, constrain=False)] == [2, 2, 2]

@@ -100,24 +100,28 @@ def pseudo_gap_errors(
     pos = np.asarray(masked.positions)
     n, nj = pos.shape[:2]
     present = ~np.isnan(pos[..., 0])
-    # a method that already filled pseudo-gaps beside the gaps while filling them (``average``,
-    # one a side) hands its fill over instead of being run again (see own_pseudo_fills)
-    own = (own_pseudo_fills(method, pos, wrote) if per_side in (None, OWN_PER_SIDE) and wrote.any()
-           else None)
+    # a method that already filled pseudo-gaps beside the gaps while filling them (``average``)
+    # hands its fills over instead of being run again (see own_pseudo_fills), ring by ring
+    hook = getattr(method, "pseudo_fills", None)
+    own = hook(pos, wrote) if hook is not None and wrote.any() else None
+    if own is not None and per_side is not None and per_side > own.rings:
+        own = None        # more pseudo-gaps asked for than it holds: the method is run on them
     if per_side is None:
-        per_side = OWN_PER_SIDE if own is not None else PER_SIDE
+        per_side = own.rings if own is not None else PER_SIDE
     gaps_, spans, pseudo = pseudo_spans(present, np.asarray(wrote, dtype=bool), per_side)
-    # a gap without room for a same-length pseudo-gap (a long gap in a short take, or beside other
-    # missing data) is measured on shorter ones beside it, as ``average`` scores it (its own
-    # pseudo-gap fills cover them too); the difficulty ratio carries the length difference
+    # a gap without room for a same-length pseudo-gap one length away (a long gap in a short take,
+    # or beside other missing data) is measured on shorter ones beside it, as ``average`` scores
+    # it (its own pseudo-gap fills cover them too); the difficulty ratio carries the length
+    # difference
     csum = None
     for i, (j, a, b) in enumerate(gaps_):
-        if not spans[i]:
+        if not any(abs(pa - a) == b - a + MARGIN for pa, _pb in spans[i]):
             if csum is None:
                 csum = np.zeros((n + 1, nj), dtype=np.int64)
                 np.cumsum(present, axis=0, out=csum[1:])
-            spans[i] = fallback_spans(present, j, a, b, csum)
-            for pa, pb in spans[i]:
+            short = fallback_spans(present, j, a, b, csum)
+            spans[i] = short + spans[i]
+            for pa, pb in short:
                 pseudo[pa:pb, j] = True
     # where the values of ``masked`` are read (the same wherever ``present``)
     consume = (source is not None and pos.flags.owndata and pos.dtype == np.float64
@@ -127,14 +131,15 @@ def pseudo_gap_errors(
         consume = False   # nothing is hidden: masked's array is only read
         truth = pos
 
-    def measure(hide: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[Any]]:
-        """The pseudo-gaps ``hide`` filled at once (or the method's own fills): per joint and
-        frame the error, and the cumulative count of unmeasured frames."""
+    def measure(hide: NDArray[np.bool_], ring: int) -> tuple[NDArray[np.float64], NDArray[Any]]:
+        """The pseudo-gaps ``hide`` filled at once (or the method's own fills of that ring): per
+        joint and frame the error, and the cumulative count of unmeasured frames."""
         vals = np.zeros(0)
         fi = ji = np.zeros(0, dtype=np.intp)
         if hide.any():
             if own is not None:
-                est = own
+                est = np.asarray(own.array(pos.shape, ring), dtype=np.float64)
+                est[~hide] = np.nan
             else:
                 # (memory: the method gets the hidden copy itself, or masked's own array with
                 # ``source``, and the constraint works in place on its fill, see
@@ -196,7 +201,7 @@ def pseudo_gap_errors(
                     hide[pa:pb, j] = True
         if not hide.any():
             continue
-        err_t, n_bad = measure(hide)
+        err_t, n_bad = measure(hide, k)
         for (j, _a, _b), mine, rk in zip(gaps_, spans, ring, strict=True):
             for (pa, pb), r in zip(mine, rk, strict=True):
                 if r == k and n_bad[j, pb] == n_bad[j, pa]:

@@ -62,8 +62,8 @@ from ..flags import runs
 from ..skeleton import Skeleton
 from . import register
 from ._base import FillMethod
+from .auto import MARGIN, pseudo_spans
 from .auto import fallback_spans as _fallback_spans
-from .auto import pseudo_spans
 
 __all__ = ["Average", "CANDIDATES", "PseudoFills"]
 
@@ -325,6 +325,11 @@ class Average(FillMethod):
     min_share
         A candidate whose mean weight over a class's probes is below this share is not run on
         the class's gaps (a cost saving; 0 = every candidate in the running is run).
+    pseudo_rings
+        For the expected error (:meth:`pseudo_fills`): 1 (default) the pseudo-gaps it scored on;
+        2 also fills the pseudo-gaps two gap lengths away with each gap's own weights (one more
+        call per candidate with weight; out of sample: those weights never saw them), which the
+        expected error then measures too. The real fill does not depend on it.
     """
 
     name = "average"
@@ -344,6 +349,7 @@ class Average(FillMethod):
     short_frames: int = 0
     pose_frames: int = 3
     min_share: float = 0.01
+    pseudo_rings: int = 1
 
     def validate(self) -> None:
         c = self.candidates
@@ -374,6 +380,8 @@ class Average(FillMethod):
                     _is_num(self.min_share) and 0 <= self.min_share < 1, "a float in [0, 1)")
         check_param("average", "pool", self.pool, _is_num(self.pool) and 0 <= self.pool <= 1e6,
                     "a float in [0, 1e6]")
+        check_param("average", "pseudo_rings", self.pseudo_rings,
+                    self.pseudo_rings in (1, 2) and not isinstance(self.pseudo_rings, bool), "1 or 2")
         check_param("average", "chunk_s", self.chunk_s,
                     _is_num(self.chunk_s) and 0 < self.chunk_s <= 1e6, "a float in (0, 1e6]")
 
@@ -617,8 +625,67 @@ class Average(FillMethod):
         # every pseudo-gap, the shorter ones of a gap without room for its length too (the
         # expected error measures it on the same ones: fallback_spans)
         keep_s = done_s[s_span]
-        return out, PseudoFills(key=key, rows=s_rows[keep_s], cols=s_cols[keep_s],
-                                values=comb_s[keep_s])
+        rows_, cols_, vals_ = [s_rows[keep_s]], [s_cols[keep_s]], [comb_s[keep_s]]
+        ring_ = [np.ones(int(keep_s.sum()), dtype=np.int8)]
+        if self.pseudo_rings >= 2:
+            r2 = self._ring_two(pos, time, skeleton, fillable, obs, gaps_, gj, w, done, names, matched)
+            if r2 is not None:
+                rows_.append(r2[0])
+                cols_.append(r2[1])
+                vals_.append(r2[2])
+                ring_.append(np.full(r2[0].size, 2, dtype=np.int8))
+        return out, PseudoFills(key=key, rows=np.concatenate(rows_), cols=np.concatenate(cols_),
+                                values=np.concatenate(vals_), ring=np.concatenate(ring_))
+
+    def _ring_two(self, pos: NDArray[np.float64], time: NDArray[np.float64], skeleton: Skeleton,
+                  fillable: NDArray[np.bool_], obs: NDArray[np.bool_],
+                  gaps_: list[tuple[int, int, int]], gj: NDArray[np.int64], w: NDArray[np.float64],
+                  done: NDArray[np.bool_], names: list[str], matched: NDArray[np.bool_]
+                  ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None:
+        """The pseudo-gaps two gap lengths away (:func:`pseudo_spans` with two a side), filled
+        with the real gap's own weights ``w``: those were chosen on the pseudo-gaps one length
+        away and the class, never on these, so this is the real gap's rule scored out of sample
+        (the nearer pseudo-gaps are observed meanwhile, as they were for the real fill). One call
+        per candidate with weight there. Returns their samples' rows, columns and values."""
+        g2, spans2, _m = pseudo_spans(obs, fillable, 2)
+        t_gap, t_a, t_b = [], [], []
+        for i, ((_j, a, b), mine) in enumerate(zip(g2, spans2, strict=True)):
+            if not done[i]:
+                continue
+            for pa, pb in mine:
+                if abs(pa - a) == 2 * (b - a + MARGIN):
+                    t_gap.append(i)
+                    t_a.append(pa)
+                    t_b.append(pb)
+        if not t_gap:
+            return None
+        tg = np.array(t_gap, dtype=np.int64)
+        ta = np.array(t_a, dtype=np.int64)
+        tb = np.array(t_b, dtype=np.int64)
+        rows, sid = _flat_samples(ta, tb)
+        cols = gj[tg][sid]
+        hid = np.array(pos, copy=True)
+        hid[rows, cols] = np.nan
+        nc = len(names)
+        est = np.full((nc, rows.size, 3), np.nan)
+        wt = w[tg]                                           # (spans, candidates)
+        for k in range(nc):
+            on = wt[sid, k] > 0
+            if not on.any():
+                continue
+            want = np.zeros_like(fillable)
+            want[rows[on], cols[on]] = True
+            est[k, on] = self._call(names[k], hid, time, want, skeleton)[rows[on], cols[on]]
+        bad = np.stack([np.bincount(sid, weights=~np.isfinite(est[k]).all(axis=1), minlength=tg.size)
+                        for k in range(nc)], axis=1)
+        # a candidate that gave no estimate of a span leaves it to the others, renormalised
+        wt = np.where(bad == 0, wt, 0.0)
+        tot = wt.sum(axis=1, keepdims=True)
+        ok = tot[:, 0] > 0
+        wt = np.where(tot > 0, wt / np.where(tot > 0, tot, 1.0), 0.0)
+        comb = _blend(wt, ok, np.where(np.isfinite(est), est, 0.0), ta, tb, rows, sid, matched)
+        keep = ok[sid]
+        return rows[keep], cols[keep], comb[keep]
 
 
 def _fingerprint(pos: NDArray[np.float64], fillable: NDArray[np.bool_]) -> bytes:
@@ -651,16 +718,29 @@ class PseudoFills:
     rows: NDArray[np.int64]
     cols: NDArray[np.int64]
     values: NDArray[np.float64]
+    #: per sample, 1 for the pseudo-gaps one gap length away (or shorter), 2 for those two
+    #: lengths away (weighed with the real gap's own weights, see ``Average._ring_two``)
+    ring: NDArray[np.int8] | None = None
+
+    @property
+    def rings(self) -> int:
+        """The largest ring held."""
+        return 1 if self.ring is None or not self.ring.size else int(self.ring.max())
 
     def matches(self, positions: NDArray[np.float64], fillable: NDArray[np.bool_]) -> bool:
         pos = np.asarray(positions, dtype=np.float64)
         fill_ = np.asarray(fillable, dtype=bool)
         return pos.shape[:2] == fill_.shape and _fingerprint(pos, fill_) == self.key
 
-    def array(self, shape: tuple[int, ...]) -> NDArray[np.float64]:
-        """The fills as an array of ``shape`` ``(n_frames, n_joints, 3)``, NaN elsewhere."""
+    def array(self, shape: tuple[int, ...], ring: int = 1) -> NDArray[np.float64]:
+        """The fills of the pseudo-gaps of ``ring`` as an array of ``shape``
+        ``(n_frames, n_joints, 3)``, NaN elsewhere."""
         out = np.full(shape, np.nan)
-        out[self.rows, self.cols] = self.values
+        sel = (np.ones(self.rows.size, dtype=bool) if self.ring is None
+               else np.asarray(self.ring == ring))
+        if self.ring is None and ring != 1:
+            return out
+        out[self.rows[sel], self.cols[sel]] = self.values[sel]
         return out
 
 
