@@ -421,8 +421,9 @@ def expected_errors(
     list of dict
         One per filled run, in joint then time order: ``{"joint" (index), "start", "stop",
         "expected_error_mm", "expected_error_from", "n_pseudo_gaps"}``. ``expected_error_from`` is
-        ``"pseudo-gaps beside it"`` (its own pseudo-gaps), ``"similar gaps"`` (no room beside it:
-        the median over pseudo-gaps of the same joint with 0.5-2x its length, else of any
+        ``"pseudo-gaps beside it"`` (its own pseudo-gaps), ``"shorter pseudo-gaps beside it"``
+        (no room for its length one length away), ``"similar gaps"`` (no room beside it even for
+        those: the median over pseudo-gaps of the same joint with 0.5-2x its length, else of any
         joint) or ``None`` with ``expected_error_mm`` None when nothing comparable was measured.
     """
     return combine_parts(expected_error_parts(masked, wrote, method, constrain=constrain,

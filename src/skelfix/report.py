@@ -53,7 +53,8 @@ class Report:
         ``"expected_error_mm"`` (mean 3-D error, mm, of what is written, constraint included: the
         same method's error on same-length pseudo-gaps beside it, each rescaled by how much harder
         the span looks than the pseudo-gap, :func:`skelfix.expected_error.expected_errors`; None when
-        nothing comparable could be measured) and ``"expected_error_from"`` unless
+        nothing comparable could be measured) and ``"expected_error_from"`` (``"pseudo-gaps beside
+        it"``, ``"shorter pseudo-gaps beside it"``, ``"similar gaps"`` or None) unless
         ``repair(expected_error=False)``.
     swapped_back
         Every run of frames where a left/right pair was exchanged back (``repair(swap_back=True)``
