@@ -279,10 +279,12 @@ def repair(
         Passed to the fill method, the smoother and :func:`skelfix.detect.find_problems`.
     expected_error
         Put an ``expected_error_mm`` on every filled span of the report (default): the same method
-        fills same-length pseudo-gaps cut into the observed data beside each gap and their mean
-        error is reported (:func:`expected_errors`; smoothing is not included). About doubles the
-        fill time (``average`` hands over the pseudo-gap fills it made while scoring its
-        candidates instead, see :meth:`skelfix.filling.average.Average.pseudo_fills`); False skips it.
+        fills same-length pseudo-gaps cut into the observed data beside each gap (two a side, in
+        two more calls of the method) and their mean error is reported (:func:`expected_errors`;
+        smoothing is not included). The 10-minute walk with ``dsra``: 1.95 s of CPU against 1.24 s
+        with one a side (docs/benchmarks.md, "the expected error, honest"); ``average`` hands over
+        the pseudo-gap fills it made while scoring its candidates instead (see
+        :meth:`skelfix.filling.average.Average.pseudo_fills`). False skips it.
     swap_back
         When ``left_right_swap`` is among ``reasons``: exchange each swapped left/right pair back
         (:func:`skelfix.detect.swap_back`; the tracker measured both joints, on the wrong sides)
