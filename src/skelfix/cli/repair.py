@@ -7,10 +7,11 @@ tracker's value, marked unrepaired in the output (skelfix JSON "unrepaired", CSV
 and listed in the report with its reason; --drop-unrepaired writes such samples as missing instead.
 The output format follows the suffix of OUT (see 'skelfix convert --help'); OUT may not be the input file.
 Every filled span in the report carries expected_error_mm: the mean 3-D error the same method made
-on same-length stretches of observed data hidden just before and after that gap (skip it with
---no-expected-error; it about doubles the fill time). --method auto blends dsra, pchip and kalman
-per gap by that error (a little more accurate on Kinect limb chains, 3.3-3.5x slower than dsra;
-docs/benchmarks.md has the measured figures); --method average
+on same-length stretches of observed data hidden beside that gap, two before and two after where
+there is room (skip it with --no-expected-error; it costs two more fills of the pseudo-gaps).
+--method auto blends dsra, pchip and kalman per gap by that error (a little more accurate on
+Kinect limb chains, 3.3-3.5x slower than dsra; docs/benchmarks.md has the measured figures);
+--method average
 scores every registered method on those pseudo-gaps and blends them per gap (model averaging: the
 most accurate fill, several times slower than dsra; see docs/paper_method.md).
 
