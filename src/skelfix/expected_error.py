@@ -47,7 +47,7 @@ __all__ = ["expected_errors", "expected_error_parts", "combine_parts", "pseudo_g
 #: side, two measurements, left the estimate too noisy for its rank correlation and its share under
 #: 2x on the bench, docs/benchmarks.md "Issue 10: the expected error, honest")
 PER_SIDE = 2
-#: pseudo-gaps a side of a method's own fills (``average``: the one a side it scores on)
+#: pseudo-gaps a side of ``average``'s own fills by default (the one a side it scores on)
 OWN_PER_SIDE = 1
 #: least floors of the two difficulty measures (m, m/s), under the take's own noise floors
 #: (:meth:`_Spans.noise`): they keep a still take from dividing by zero
@@ -407,9 +407,9 @@ def expected_errors(
         Bone-length statistics for the constraint (:func:`skelfix.constrain.length_stats`;
         default: measured on the pseudo-gap fill).
     per_side
-        Pseudo-gaps on each side of a gap. Default: :data:`PER_SIDE` for a method run on them,
-        :data:`OWN_PER_SIDE` for one that hands its own fills over (``average``); any other value
-        runs the method on them.
+        Pseudo-gaps on each side of a gap. Default: :data:`PER_SIDE` for a method run on them, as
+        many as a method that hands its own fills over holds (``average``: :data:`OWN_PER_SIDE`,
+        2 with ``pseudo_rings=2``); more than it holds runs the method on them.
     source
         The motion ``masked`` was made from by setting samples to NaN (:func:`skelfix.detect.mask`),
         for a caller that made ``masked`` for this call alone: the pseudo-gaps are then hidden in
