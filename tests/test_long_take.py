@@ -41,9 +41,11 @@ SQUAT = ("azure_kinect", "sevivi", "squatting.csv.gz")
 #: its expected error included) and unchanged by it (the same digests from the merged code);
 #: regenerated for issue 10's chain solve of the constraint (branch chain), which changes the
 #: constrained values on purpose, and again for its edge fade and smoothing in time (branch
-#: constrain); the JSON digests round floats to 1e-9 (``_norm``: the last bits differ between CPUs)
+#: constrain); the report's again for issue 10's expected error (branch err-honest: the shorter
+#: pseudo-gaps, the noise floors); the JSON digests round floats to 1e-9 (``_norm``: the last bits
+#: differ between CPUs)
 DIGESTS = {"r.json": "8f36388e9deccf52", "r.csv": "083a7fa4fd134b51", "r.bvh": "1debdb5744dc722e",
-           "rep.json": "4ce928a7d9debc80"}
+           "rep.json": "6997d271950790fd"}
 
 
 def _norm(obj: object) -> object:
@@ -137,7 +139,8 @@ def test_expected_errors_with_source_are_the_same_and_consume_only_the_masked_co
     plain = expected_errors(masked, wrote, fm, lengths=lengths, stats=stats)
     assert plain == expected_errors(masked, wrote, Spy(), lengths=lengths, stats=stats)
     keep = np.array(masked.positions, copy=True)
-    assert plain and given == [False]                                  # a copy without source
+    # a copy without source, one call per ring of pseudo-gaps (one ring by default)
+    assert plain and given == [False]
     m_in = np.array(m.positions, copy=True)
     lean = expected_errors(masked, wrote, Spy(), lengths=lengths, stats=stats, source=m)
     assert lean == plain
