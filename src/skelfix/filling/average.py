@@ -40,6 +40,11 @@ are run on windows of ``context_s`` seconds around the gaps that need them, in c
 learned ``prior``, whose cost is per call, always so), so a long take costs in proportion to its
 gaps, not to its length squared.
 
+Evidence beyond one pseudo-gap a side (both off by default, see the class's parameters):
+``per_side`` pseudo-gaps a side, and ``proxy``: a neighbouring joint hidden at the gap's own
+frames. ``benchmarks/average_oracle.py`` measures what the weights leave on the table (oracle
+bounds: the best candidate, the best convex combination per case with the truth known).
+
 Expected error: each call also combines the candidates' estimates of every pseudo-gap (those the
 scoring made) into the average's own fill of it, weighed by the gap's rule with that pseudo-gap
 left out of the evidence (a candidate scored on the probes only weighs there by its class score,
@@ -343,6 +348,18 @@ class Average(FillMethod):
     min_share
         A candidate whose mean weight over a class's probes is below this share is not run on
         the class's gaps (a cost saving; 0 = every candidate in the running is run).
+    per_side
+        Pseudo-gaps scored on each side of a gap (``pseudo_spans``'s ``per_side``: the k-th at
+        ``k * (length + MARGIN)`` frames); the expected error's pseudo-gap fills stay on the
+        nearest one a side, each weighed with the gap's other pseudo-gaps (leave-one-out).
+        Default 1: more was not better on every group of the bench (``docs/benchmarks.md``,
+        "oracle bounds and the weights (avg-rows)").
+    proxy
+        Also score every candidate on a neighbouring joint (the parent, else a child) hidden at
+        the gap's own frames, when it is observed there: the same motion, another joint; its error
+        counts as one more pseudo-gap. Off by default: on two bench draws of three it lowers the
+        rows above the best baseline, on the third it costs Azure's 3-6 frame gaps 7 %
+        (``docs/benchmarks.md``, the same section).
     """
 
     name = "average"
@@ -362,6 +379,8 @@ class Average(FillMethod):
     short_frames: int = 0
     pose_frames: int = 3
     min_share: float = 0.01
+    per_side: int = 1
+    proxy: bool = False
 
     def validate(self) -> None:
         c = self.candidates
@@ -390,6 +409,10 @@ class Average(FillMethod):
                     and self.pose_frames >= 0, "an int >= 0")
         check_param("average", "min_share", self.min_share,
                     _is_num(self.min_share) and 0 <= self.min_share < 1, "a float in [0, 1)")
+        check_param("average", "per_side", self.per_side,
+                    isinstance(self.per_side, int) and not isinstance(self.per_side, bool)
+                    and 1 <= self.per_side <= 64, "an int in 1..64")
+        check_param("average", "proxy", self.proxy, isinstance(self.proxy, bool), "True or False")
         check_param("average", "pool", self.pool, _is_num(self.pool) and 0 <= self.pool <= 1e6,
                     "a float in [0, 1e6]")
         check_param("average", "chunk_s", self.chunk_s,
@@ -476,14 +499,35 @@ class Average(FillMethod):
         key = _fingerprint(pos, fillable)
         n, nj = fillable.shape
         obs = ~np.isnan(pos[..., 0])
-        gaps_, spans, pmask = pseudo_spans(obs, fillable, 1)
-        regular = np.array([bool(s) for s in spans], dtype=bool)   # pseudo-gaps of pseudo_spans
+        gaps_, spans, pmask = pseudo_spans(obs, fillable, self.per_side)
+        # the pseudo-gaps the expected error hides (pseudo_spans one a side: the nearest each way)
+        near = [[pb - pa + MARGIN == abs(pa - a) for pa, pb in sl]
+                for (_j, a, _b), sl in zip(gaps_, spans, strict=True)]
         csum = np.vstack([np.zeros((1, nj), dtype=np.int64), np.cumsum(obs, axis=0)])
         for i, (j, a, b) in enumerate(gaps_):
             if not spans[i]:
                 spans[i] = _fallback_spans(obs, j, a, b, csum)
+                near[i] = [False] * len(spans[i])
                 for pa, pb in spans[i]:
                     pmask[pa:pb, j] = True
+        span_j = [[j] * len(sl) for (j, _a, _b), sl in zip(gaps_, spans, strict=True)]
+        span_px = [[False] * len(sl) for sl in spans]
+        if self.proxy:
+            # the gap's own frames on a neighbouring joint (parent, else a child) that is observed
+            # there: the same motion phase, another joint
+            par = np.asarray(skeleton.parents, dtype=np.int64)
+            for i, (j, a, b) in enumerate(gaps_):
+                if a < 1 or b >= n:
+                    continue
+                for jp in [int(par[j])] + np.flatnonzero(par == j).tolist():
+                    if jp < 0 or not obs[a - 1:b + 1, jp].all() or pmask[a - 1:b + 1, jp].any():
+                        continue
+                    spans[i].append((a, b))
+                    span_j[i].append(jp)
+                    span_px[i].append(True)
+                    near[i].append(False)
+                    pmask[a:b, jp] = True
+                    break
         ng, nc = len(gaps_), len(names)
         hid = np.where(pmask[..., None], np.nan, pos)
         err = np.full((ng, nc), np.nan)
@@ -505,7 +549,8 @@ class Average(FillMethod):
         sp_gap = np.array([i for i, sl in enumerate(spans) for _ in sl], dtype=np.int64)
         sp_a = np.array([pa for sl in spans for pa, _ in sl], dtype=np.int64)
         sp_b = np.array([pb for sl in spans for _, pb in sl], dtype=np.int64)
-        sp_j = gj[sp_gap]
+        sp_j = np.array([x for sl in span_j for x in sl], dtype=np.int64)
+        sp_px = np.array([x for sl in span_px for x in sl], dtype=bool)   # a proxy pseudo-gap
         s_rows, s_span = _flat_samples(sp_a, sp_b)
         s_cols = sp_j[s_span]
         n_sp = np.bincount(sp_gap, minlength=ng).astype(np.float64)
@@ -594,18 +639,35 @@ class Average(FillMethod):
         comb = _blend(w, done, real, g_a, g_b, g_rows, g_id, matched)
         put = done[g_id]
         out[g_rows[put], g_cols[put]] = comb[put]
+        if self.__dict__.get("_want_trace"):
+            # what the weights were made of, for benchmarks/average_oracle.py (opt-in, private)
+            self.__dict__["_trace"] = dict(
+                names=list(names), gaps=list(gaps_), err=err_all, tried=tried, serr=serr,
+                sp_gap=sp_gap, sp_a=sp_a, sp_b=sp_b, sc=sc, w=w, fin=fin, run=run, cls=cls,
+                probe=probe, matched=matched, n_own=n_own, allowed=allowed, pest=pest,
+                s_rows=s_rows, s_cols=s_cols, s_span=s_span, sp_px=sp_px)
         if self.per != "joint" or not sp_a.size:
             return out, None
 
         # ---- the pseudo-gaps' own fills, each weighed with itself left out (pseudo_fills) ----
         ns = sp_a.size
-        first_sp = np.concatenate([[0], np.cumsum(n_sp)[:-1]]).astype(np.int64)
-        two = n_sp[sp_gap] == 2
-        other = np.where(two, 2 * first_sp[sp_gap] + 1 - np.arange(ns), -1)
-        e_loo = np.where(two[:, None], serr[np.maximum(other, 0)], np.nan)   # the other pseudo-gap's errors
-        t_loo = two[:, None] & allowed[sp_gap] & scored[np.maximum(other, 0)]
-        e_loo = np.where(t_loo, e_loo, np.nan)
-        n_loo = two.astype(np.int64)
+        # each pseudo-gap's evidence left out: the mean error of its gap's other pseudo-gaps (a
+        # candidate counts as scored there when it was scored on all of them)
+        n_oth = (n_sp[sp_gap] - 1).astype(np.int64)
+        tot_e = np.stack([np.bincount(sp_gap, weights=np.nan_to_num(serr[:, k], nan=0.0), minlength=ng)
+                          for k in range(nc)], axis=1)
+        bad_e = np.stack([np.bincount(sp_gap, weights=~np.isfinite(serr[:, k]), minlength=ng)
+                          for k in range(nc)], axis=1)
+        cnt_s = np.stack([np.bincount(sp_gap, weights=scored[:, k], minlength=ng)
+                          for k in range(nc)], axis=1)
+        fin_s = np.isfinite(serr)
+        oth_bad = bad_e[sp_gap] - ~fin_s
+        t_loo = (n_oth[:, None] > 0) & allowed[sp_gap] & (cnt_s[sp_gap] - scored == n_oth[:, None])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            e_loo = (tot_e[sp_gap] - np.where(fin_s, serr, 0.0)) / np.maximum(n_oth, 1)[:, None]
+        e_loo = np.where(t_loo & (oth_bad == 0), e_loo, np.nan)
+        n_loo = n_oth
+        keep_span = np.array([x for sl in near for x in sl], dtype=bool)
         cs1 = _class_scores_loo(err_all, e_loo, cls, probe, sp_gap)
         alive_s = keep_best(cs1, self.prune, self.keep) & allowed[sp_gap]
         e2 = np.where(alive_s, e_loo, np.nan)
@@ -626,14 +688,14 @@ class Average(FillMethod):
         sc_s = np.where(alive_s & ~small[c_s], np.exp(_pool_logs(own_s, cls_s, n_loo, self.pool)), np.nan)
         run_s = _in_running(sc_s, self.prune)
         for k in range(nc):   # a candidate in the running that was not scored there
-            need = run_s[:, k] & ~scored[:, k]
+            need = run_s[:, k] & ~scored[:, k] & keep_span
             if need.any():
                 estimate(k, need)
         bad = np.stack([np.bincount(s_span, weights=~np.isfinite(pest[k]).all(axis=1), minlength=ns)
                         for k in range(nc)], axis=1)
         w_s, done_s = _weights(sc_s, run_s & (bad == 0), self.prune, self.power)
         comb_s = _blend(w_s, done_s, pest, sp_a, sp_b, s_rows, s_span, matched)
-        keep_s = done_s[s_span] & regular[sp_gap][s_span]
+        keep_s = done_s[s_span] & keep_span[s_span]
         return out, PseudoFills(key=key, rows=s_rows[keep_s], cols=s_cols[keep_s],
                                 values=comb_s[keep_s])
 
