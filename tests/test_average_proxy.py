@@ -58,12 +58,12 @@ def test_extra_pseudo_gaps_are_scored_but_the_pseudo_fills_stay_on_the_expected_
     assert (n_sp > 2).all()                       # more than one a side was scored
     if kw.get("proxy"):
         px = tr["sp_px"]
-        assert px.sum() == len(SPANS)             # one proxy per gap: the gap's frames, its parent
-        par = np.asarray(sk.parents)
+        assert px.sum() == len(SPANS)             # one proxy per gap: the gap's frames, its mirror
+        mirror = {int(x): int(y) for p in sk.symmetric_pairs for x, y in (p, p[::-1])}
         for r in np.flatnonzero(px):
             j, a, b = tr["gaps"][tr["sp_gap"][r]]
             assert (tr["sp_a"][r], tr["sp_b"][r]) == (a, b)
-            assert set(tr["s_cols"][tr["s_span"] == r].tolist()) == {int(par[j])}
+            assert set(tr["s_cols"][tr["s_span"] == r].tolist()) == {mirror[j]}
     pf = avg.pseudo_fills(pos, fill)
     assert pf is not None and pf.rows.size
     _, _, mask1 = pseudo_spans(~np.isnan(pos[..., 0]), fill, 1)
@@ -140,3 +140,28 @@ def test_a_candidate_that_fails_on_the_neighbour_at_the_gaps_frames_loses_the_ga
     e_pchip = np.linalg.norm(pchip[fill] - truth[fill], axis=1).mean()
     assert err[False] > 0.05                      # without the neighbour: linear's 5 cm
     assert err[True] < 2 * e_pchip < 0.2 * err[False]   # with it: about pchip
+
+
+def test_a_proxy_a_candidate_cannot_fill_is_no_evidence_against_it(monkeypatch):
+    # "linear" made exact on the gap's joint (pseudo-gaps and gap) and unable to fill the proxy:
+    # the gap is then scored on its own pseudo-gaps (linear wins), not as a failure of linear
+    sk, t, truth = _take()
+    spans = SPANS[:1]
+    pos, fill = _cut(truth, spans)
+    j, a, b = spans[0]
+    mirror = {int(x): int(y) for p in sk.symmetric_pairs for x, y in (p, p[::-1])}
+    real = Average._call
+
+    def fake(self, name, p, tt, want, skeleton):
+        out = real(self, name, p, tt, want, skeleton)
+        if name == "linear":
+            out[want] = truth[want]
+            out[a:b, mirror[j]] = np.nan
+        return out
+
+    monkeypatch.setattr(Average, "_call", fake)
+    avg = Average(candidates=("pchip", "linear"), proxy=True)
+    avg.__dict__["_want_trace"] = True
+    est = avg.fill_array(pos.copy(), t, fillable=fill, skeleton=sk)
+    assert avg.__dict__["_trace"]["sp_px"].sum() == 1
+    np.testing.assert_allclose(est[fill], truth[fill], atol=1e-4)

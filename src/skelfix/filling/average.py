@@ -355,11 +355,13 @@ class Average(FillMethod):
         Default 1: more was not better on every group of the bench (``docs/benchmarks.md``,
         "oracle bounds and the weights (avg-rows)").
     proxy
-        Also score every candidate on a neighbouring joint (the parent, else a child) hidden at
-        the gap's own frames, when it is observed there: the same motion, another joint; its error
-        counts as one more pseudo-gap. Off by default: on two bench draws of three it lowers the
-        rows above the best baseline, on the third it costs Azure's 3-6 frame gaps 7 %
-        (``docs/benchmarks.md``, the same section).
+        Also score every candidate on a neighbouring joint hidden at the gap's own frames, when it
+        is observed there (the mirror joint, else the parent, else a child): the same motion phase
+        on another joint; its error counts as one more pseudo-gap (a proxy that a candidate cannot
+        fill is left out for that gap). Off by default: on three bench draws it lowers 23 of the
+        24 pooled figures and the rows above the best baseline 35 -> 24, but raises mocap's
+        3-6 frame figure on one draw by 2.6 % (``docs/benchmarks.md``, "oracle bounds and the
+        weights (avg-rows)"); its cost is not measured against the 3x dsra budget yet.
     """
 
     name = "average"
@@ -513,13 +515,16 @@ class Average(FillMethod):
         span_j = [[j] * len(sl) for (j, _a, _b), sl in zip(gaps_, spans, strict=True)]
         span_px = [[False] * len(sl) for sl in spans]
         if self.proxy:
-            # the gap's own frames on a neighbouring joint (parent, else a child) that is observed
-            # there: the same motion phase, another joint
+            # the gap's own frames on a neighbouring joint observed there (the mirror joint, else
+            # the parent, else a child): the same motion phase, another joint
             par = np.asarray(skeleton.parents, dtype=np.int64)
+            mirror: dict[int, list[int]] = {}
+            for l_, r_ in skeleton.symmetric_pairs:
+                mirror[int(l_)], mirror[int(r_)] = [int(r_)], [int(l_)]
             for i, (j, a, b) in enumerate(gaps_):
                 if a < 1 or b >= n:
                     continue
-                for jp in [int(par[j])] + np.flatnonzero(par == j).tolist():
+                for jp in mirror.get(j, []) + [int(par[j])] + np.flatnonzero(par == j).tolist():
                     if jp < 0 or not obs[a - 1:b + 1, jp].all() or pmask[a - 1:b + 1, jp].any():
                         continue
                     spans[i].append((a, b))
@@ -551,6 +556,9 @@ class Average(FillMethod):
         sp_b = np.array([pb for sl in spans for _, pb in sl], dtype=np.int64)
         sp_j = np.array([x for sl in span_j for x in sl], dtype=np.int64)
         sp_px = np.array([x for sl in span_px for x in sl], dtype=bool)   # a proxy pseudo-gap
+        n_spo = np.bincount(sp_gap[~sp_px], minlength=ng).astype(np.float64)
+        err_own = np.full((ng, nc), np.nan)
+        px_fail = np.zeros((ng, nc), dtype=bool)
         s_rows, s_span = _flat_samples(sp_a, sp_b)
         s_cols = sp_j[s_span]
         n_sp = np.bincount(sp_gap, minlength=ng).astype(np.float64)
@@ -586,12 +594,25 @@ class Average(FillMethod):
             e = np.where(g_bad == 0, g_tot / np.maximum(n_sp, 1.0), np.nan)
             err[sel, k] = e[sel]
             tried[sel, k] = True
+            if sp_px.any():   # the same without the proxy, and whether the candidate filled the proxy
+                mo = mine & ~sp_px
+                o_tot = np.bincount(sp_gap[mo], weights=np.nan_to_num(serr[mo, k], nan=0.0), minlength=ng)
+                o_bad = np.bincount(sp_gap[mo], weights=~np.isfinite(serr[mo, k]), minlength=ng)
+                e_o = np.where((o_bad == 0) & (n_spo > 0), o_tot / np.maximum(n_spo, 1.0), np.nan)
+                err_own[sel, k] = e_o[sel]
+                mp = mine & sp_px
+                px_fail[sp_gap[mp], k] = ~np.isfinite(serr[mp, k])
 
         # the local candidates on every gap's own pseudo-gaps, in one call each (their cost grows
         # with the gaps only); the others on each class's probe gaps alone (their weights on the
         # class's other gaps are the class's: a cost that stays bounded on a long take)
         for k in range(nc):
             score(k, np.ones(ng, dtype=bool) if local[k] else probe)
+        # a proxy that a candidate could not fill (its neighbours missing there) is not evidence
+        # about the gap: that gap is scored on its own pseudo-gaps alone, for every candidate
+        px_bad = px_fail.any(axis=1)
+        if px_bad.any():
+            err = np.where(px_bad[:, None], err_own, err)
         # the candidates each class keeps: the best `keep` by the probes' pooled score
         cscore = class_scores(err, cls, probe)
         alive = keep_best(cscore, self.prune, self.keep)       # (n_classes, nc)
@@ -653,18 +674,20 @@ class Average(FillMethod):
         ns = sp_a.size
         # each pseudo-gap's evidence left out: the mean error of its gap's other pseudo-gaps (a
         # candidate counts as scored there when it was scored on all of them)
-        n_oth = (n_sp[sp_gap] - 1).astype(np.int64)
-        tot_e = np.stack([np.bincount(sp_gap, weights=np.nan_to_num(serr[:, k], nan=0.0), minlength=ng)
-                          for k in range(nc)], axis=1)
-        bad_e = np.stack([np.bincount(sp_gap, weights=~np.isfinite(serr[:, k]), minlength=ng)
-                          for k in range(nc)], axis=1)
-        cnt_s = np.stack([np.bincount(sp_gap, weights=scored[:, k], minlength=ng)
-                          for k in range(nc)], axis=1)
+        cnt = (~sp_px | ~px_bad[sp_gap]).astype(np.float64)    # the pseudo-gaps the gap's rule counted
+        n_oth = (np.bincount(sp_gap, weights=cnt, minlength=ng)[sp_gap] - cnt).astype(np.int64)
         fin_s = np.isfinite(serr)
-        oth_bad = bad_e[sp_gap] - ~fin_s
-        t_loo = (n_oth[:, None] > 0) & allowed[sp_gap] & (cnt_s[sp_gap] - scored == n_oth[:, None])
+        tot_e = np.stack([np.bincount(sp_gap, weights=cnt * np.nan_to_num(serr[:, k], nan=0.0), minlength=ng)
+                          for k in range(nc)], axis=1)
+        bad_e = np.stack([np.bincount(sp_gap, weights=cnt * ~fin_s[:, k], minlength=ng)
+                          for k in range(nc)], axis=1)
+        cnt_s = np.stack([np.bincount(sp_gap, weights=cnt * scored[:, k], minlength=ng)
+                          for k in range(nc)], axis=1)
+        c_ = cnt[:, None]
+        oth_bad = bad_e[sp_gap] - c_ * ~fin_s
+        t_loo = (n_oth[:, None] > 0) & allowed[sp_gap] & (cnt_s[sp_gap] - c_ * scored == n_oth[:, None])
         with np.errstate(invalid="ignore", divide="ignore"):
-            e_loo = (tot_e[sp_gap] - np.where(fin_s, serr, 0.0)) / np.maximum(n_oth, 1)[:, None]
+            e_loo = (tot_e[sp_gap] - c_ * np.where(fin_s, serr, 0.0)) / np.maximum(n_oth, 1)[:, None]
         e_loo = np.where(t_loo & (oth_bad == 0), e_loo, np.nan)
         n_loo = n_oth
         keep_span = np.array([x for sl in near for x in sl], dtype=bool)
