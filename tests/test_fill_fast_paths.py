@@ -69,6 +69,33 @@ def test_rts_smooth_equals_the_textbook_filter_and_smoother():
         assert np.abs(want).max() > 1e-4
 
 
+def test_rts_smooth_in_chunks_equals_the_plain_loop_on_a_long_take():
+    # long enough for many chunks side by side (and a last chunk cut short), with gaps across
+    # the chunk boundaries; the chunked filter must be the plain loop's up to rounding
+    for seed, n in ((3, 2000), (4, 1733)):
+        args = _problem(seed, n=n)
+        want = _textbook_rts(*args)
+        for chunk, warmup in ((256, 64), (97, 40), (50, 30)):
+            got = rts_smooth(*args, chunk=chunk, warmup=warmup)
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())
+
+
+def test_rts_smooth_reruns_a_chunk_whose_warm_up_has_not_forgotten():
+    # 150 frames with nothing observed from frame 300: a chunk whose warm-up lies in them cannot
+    # forget its starting covariance; the check must catch it and run the chunk again
+    F, Q, W, y, obs, m, P, r = _problem(5, n=1200)
+    obs = obs.copy()
+    obs[300:450] = False
+    y = np.where(obs, y, np.nan)
+    args = (F, Q, W, y, obs, m, P, r)
+    want = _textbook_rts(*args)
+    got = rts_smooth(*args, chunk=100, warmup=40)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())
+    # without the check (any warm-up accepted) the same chunks come out wrong
+    bad = rts_smooth(*args, chunk=100, warmup=40, tol=np.inf)
+    assert np.abs(bad - want).max() > 1e-6 * np.abs(want).max()
+
+
 def test_pca_distances_equal_the_all_pairs_norm():
     rng = np.random.default_rng(1)
     x = rng.normal(size=(400, 12, 3))

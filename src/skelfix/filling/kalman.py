@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dgesv as _dgesv
 
 from .._errors import check_param
 from ..skeleton import Skeleton
@@ -52,9 +51,68 @@ def _update(m: NDArray[np.float64], P: NDArray[np.float64], Wo: NDArray[np.float
     return m + Pk @ sol[:, 0], P - Pk @ sol[:, 1:]
 
 
+def _linear_recursion(A: NDArray[np.float64], c: NDArray[np.float64], x0: NDArray[np.float64],
+                      chunk: int) -> NDArray[np.float64]:
+    """``x_t = A_t x_{t-1} + c_t`` for ``t = 0 .. n-1`` from ``x_{-1} = x0``: the states ``(n, d)``.
+
+    Exact linear algebra in chunks of ``chunk`` frames run side by side: each chunk from a zero
+    state, carrying the product of its ``A_t`` along, then the chunks' true starting states one
+    after another (``x_t = y_t + (A_t ... A_s) x_{s-1}``). The per-frame Python loop is as long as
+    one chunk, not the take.
+    """
+    n, d = c.shape
+    nb = max(1, -(-n // chunk))
+    ln = -(-n // nb)
+    pad = nb * ln - n
+    if pad:
+        A = np.concatenate([A, np.broadcast_to(np.eye(d), (pad, d, d))])
+        c = np.concatenate([c, np.zeros((pad, d))])
+    Ab, cb = A.reshape(nb, ln, d, d), c.reshape(nb, ln, d, 1)
+    ys, prods = np.empty((nb, ln, d, 1)), np.empty((nb, ln, d, d))
+    y = np.zeros((nb, d, 1))
+    pr = np.broadcast_to(np.eye(d), (nb, d, d))
+    for i in range(ln):
+        a = Ab[:, i]
+        y = a @ y + cb[:, i]
+        pr = a @ pr
+        ys[:, i], prods[:, i] = y, pr
+    out = np.empty((nb, ln, d))
+    start = np.asarray(x0, dtype=np.float64)
+    for b in range(nb):
+        out[b] = ys[b, :, :, 0] + prods[b] @ start
+        start = out[b, -1]
+    return out.reshape(nb * ln, d)[:n]
+
+
+def _riccati(F: NDArray[np.float64], Q: NDArray[np.float64], Gf: NDArray[np.float64],
+             P: NDArray[np.float64], rI: NDArray[np.float64], steps: int
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The covariance recursion of :func:`rts_smooth` for a batch of independent runs.
+
+    ``P`` ``(b, d, d)`` the filtered covariances before the first step, ``Gf`` ``(b, steps, k, k)``
+    each step's Gram matrix of the observed rows of ``W`` (zero where nothing is observed: the
+    update then changes nothing). Returns the predicted covariances ``Pp`` ``(b, steps, d, d)``,
+    ``Y = (r I + G Pp_kk)^-1`` ``(b, steps, k, k)`` and the last filtered covariances ``(b, d, d)``
+    (the filtered covariance is ``Pp - Pp[:, :k] Y G Pp[:k]``).
+    """
+    b, d = P.shape[0], P.shape[1]
+    k = Gf.shape[-1]
+    Pp, Ys = np.empty((b, steps, d, d)), np.empty((b, steps, k, k))
+    FT = F.T
+    for i in range(steps):
+        P = F @ P @ FT + Q
+        Pp[:, i] = P
+        G = Gf[:, i]
+        Y = np.linalg.inv(rI + G @ P[:, :k, :k])
+        Ys[:, i] = Y
+        P = P - P[:, :, :k] @ (Y @ (G @ P[:, :k, :]))
+    return Pp, Ys, P
+
+
 def rts_smooth(F: NDArray[np.float64], Q: NDArray[np.float64], W: NDArray[np.float64],
                yc: NDArray[np.float64], obs: NDArray[np.bool_], m: NDArray[np.float64],
-               P: NDArray[np.float64], r: float) -> NDArray[np.float64]:
+               P: NDArray[np.float64], r: float, *, chunk: int = 256, warmup: int = 64,
+               tol: float = 1e-12) -> NDArray[np.float64]:
     """Kalman filter + Rauch-Tung-Striebel smoother: the smoothed states ``(n, d)``.
 
     State ``s_t`` (``d``), transition ``s_t = F s_{t-1} + noise(Q)``, observation of the coordinates
@@ -62,69 +120,108 @@ def rts_smooth(F: NDArray[np.float64], Q: NDArray[np.float64], W: NDArray[np.flo
     observed is a pure prediction); ``m``, ``P`` the first frame's prior. Shared by ``kalman`` and
     ``lds``.
 
-    The measurement update is :func:`_update`'s, with what does not change from frame to frame
-    computed once: the Gram matrix ``Wo^T Wo`` of ``W``'s observed rows per distinct pattern of
-    observed coordinates (a gap hides the same joints for many frames), ``Wo^T x_o`` of every
-    frame in one product, ``r I``; the k x k system solved by LAPACK's ``dgesv`` directly. The
-    same update up to rounding (filled positions within 1e-12 m of the textbook loop), at a
-    fraction of the per-frame overhead that made this loop most of the cost of ``kalman``.
+    The textbook filter and RTS smoother (``tests/test_fill_fast_paths.py`` keeps that plain loop),
+    computed with a per-frame Python loop about ``chunk + warmup`` frames long instead of the
+    take's length:
+
+    - the measurement update is :func:`_update`'s k x k form, the Gram matrix ``Wo^T Wo`` once per
+      distinct pattern of observed coordinates, ``Wo^T x_o`` of every frame in one product.
+    - the covariances do not depend on the data, and the filter forgets its starting covariance
+      within a few dozen observed frames. The take is cut into chunks run side by side
+      (batched), each started ``warmup`` frames early from the first frame's covariance, and each
+      *checked*: its predicted covariance on the last frame of its warm-up must equal the previous
+      chunk's (exact) one on that frame to ``tol`` relative; a chunk that fails (a long stretch
+      with little observed) is run again from the exact covariance.
+    - given the covariances, the filtered means are the linear recursion ``m_t = A_t m_{t-1} +
+      c_t`` and the smoothed means follow from the same gains backwards (the RTS means in the
+      Bryson-Frazier form, ``ms_t = mp_t - Pp_t l_t``, ``l_t = A_{t+1}^T l_{t+1} - u_t``: no
+      inverse of ``Pp``), both solved exactly in chunks (:func:`_linear_recursion`).
+
+    The same filter up to rounding (filled positions within 1e-12 m of the plain loop on the
+    tests' problems and on real takes).
     """
     n, d2 = yc.shape[0], F.shape[0]
     k = W.shape[1]
     obs = np.asarray(obs, dtype=bool)
-    full: NDArray[np.bool_] = np.asarray(obs.all(axis=1), dtype=bool)
-    none: NDArray[np.bool_] = np.asarray(~obs.any(axis=1), dtype=bool)
-    # each distinct pattern of a partly observed frame: its observed coordinates, W's rows, Gram
-    kind = np.where(full, -1, -2)            # -1 every coordinate observed, -2 none, else a pattern
-    part = np.flatnonzero(~full & ~none)
-    pat_G: list[NDArray[np.float64]] = []
-    if part.size:
-        uniq, first, inv = np.unique(np.packbits(obs[part], axis=1), axis=0, return_index=True,
-                                     return_inverse=True)
-        kind[part] = inv.reshape(-1)
-        for u in range(uniq.shape[0]):
-            Wo = W[obs[part[first[u]]]]
-            pat_G.append(Wo.T @ Wo)
-    G_full = W.T @ W
-    # Wo^T x_o of every frame at once (Wo^T (x_o - Wo m) = Wo^T x_o - G m)
-    bt = np.where(obs, yc, 0.0) @ W
+    P = np.asarray(P, dtype=np.float64)
+    m = np.asarray(m, dtype=np.float64)
+    # the Gram matrix of W's observed rows per distinct observation pattern, for every frame
+    # (frames in runs of one pattern; the runs' patterns looked up in a dict: np.unique over the
+    # rows would sort the whole take)
+    pb = np.packbits(obs, axis=1)
+    chg = np.ones(n, dtype=bool)
+    chg[1:] = (pb[1:] != pb[:-1]).any(axis=1)
+    starts = np.flatnonzero(chg)
+    ids: dict[bytes, int] = {}
+    first: list[int] = []
+    run_id = np.empty(starts.size, dtype=np.int64)
+    for i, s0 in enumerate(starts.tolist()):
+        key = pb[s0].tobytes()
+        u = ids.get(key)
+        if u is None:
+            u = ids[key] = len(first)
+            first.append(s0)
+        run_id[i] = u
+    Gs = np.empty((len(first), k, k))
+    for u, s0 in enumerate(first):
+        Wo = W[obs[s0]]
+        Gs[u] = Wo.T @ Wo
+    lens = np.diff(np.append(starts, n)).astype(np.int64)
+    Gf = Gs[np.repeat(run_id, lens)]   # zero where nothing is observed
+    bt = np.where(obs, yc, 0.0) @ W                # Wo^T x_o of every frame
     rI = r * np.eye(k)
-    # the mean and the covariance side by side, M = [m | P] (d x 1+d): the prediction is one
-    # product for both, and so is each half of the update (G M[:k] holds G m[:k], the system
-    # G P[:k, :k] and its right-hand side G P[:k, :])
-    Mp, Mf = np.zeros((n, d2, 1 + d2)), np.zeros((n, d2, 1 + d2))
-    M = np.concatenate([np.asarray(m, dtype=np.float64)[:, None], P], axis=1)
-    FT = F.T
-    Qz = np.concatenate([np.zeros((d2, 1)), Q], axis=1)
-    pk = slice(1, k + 1)
-    for t, kd in enumerate(kind.tolist()):
-        if t > 0:
-            M = F @ M
-            M[:, 1:] = M[:, 1:] @ FT
-            M += Qz
-        Mp[t] = M
-        if kd != -2:
-            G = G_full if kd == -1 else pat_G[kd]
-            GM = G @ M[:k]
-            GM[:, 0] -= bt[t]          # minus _update's right-hand side Wo^T (x_o - Wo m)
-            _, _, sol, info = _dgesv(rI + GM[:, pk], GM)
-            if info > 0:
-                raise np.linalg.LinAlgError("Singular matrix")
-            M = M - M[:, pk] @ sol
-        Mf[t] = M
-    ms, mp = Mf[:, :, 0].copy(), Mp[:, :, 0]
-    Ps, Pp = Mf[:, :, 1:], Mp[:, :, 1:]
-    # RTS backward pass: the gains C_t = Ps_t F^T Pp_{t+1}^-1 do not depend on the smoothed
-    # values, so they are solved in batches; only the means are carried back (the smoothed
-    # covariances are not needed for the estimate)
-    step = 2048
-    for hi in range(n - 1, 0, -step):
-        lo = max(0, hi - step)
-        # C_t^T = Pp_{t+1}^-T (Ps_t F^T)^T, for t = lo .. hi-1
-        Ct = np.linalg.solve(np.swapaxes(Pp[lo + 1:hi + 1], 1, 2), np.swapaxes(Ps[lo:hi] @ FT, 1, 2))
-        for t in range(hi - 1, lo - 1, -1):
-            ms[t] += (ms[t + 1] - mp[t + 1]) @ Ct[t - lo]
-    return ms
+    Pp = np.empty((n, d2, d2))
+    Y = np.empty((n, k, k))
+    # frame 0: the prior, no prediction
+    Pp[0] = P
+    Y[0] = np.linalg.inv(rI + Gf[0] @ P[:k, :k])
+    Pf0 = P - P[:, :k] @ (Y[0] @ (Gf[0] @ P[:k, :]))
+    rest = n - 1
+    if rest > 0:
+        nb = max(1, (rest - warmup) // chunk) if rest > chunk + warmup else 1
+        h = warmup if nb > 1 else 0
+        ln = -(-(rest - h) // nb)
+        steps = ln + h
+        # chunk b runs frames 1 + b ln .. 1 + b ln + steps - 1; its first h are its warm-up
+        # (chunk 0 has none: it starts from frame 0's exact covariance)
+        idx = 1 + np.arange(nb)[:, None] * ln + np.arange(steps)[None, :]
+        Gb = np.where((idx < n)[:, :, None, None], Gf[np.minimum(idx, n - 1)], 0.0)
+        bp, by, bl = _riccati(F, Q, Gb, np.broadcast_to(Pf0, (nb, d2, d2)).copy(), rI, steps)
+        own = min(steps, rest)
+        Pp[1:1 + own], Y[1:1 + own] = bp[0, :own], by[0, :own]
+        last = bl[0]                               # the exact filtered covariance before chunk b
+        for b in range(1, nb):
+            lo = 1 + b * ln + h                     # chunk b's first own frame
+            if lo >= n:
+                break
+            hi = min(lo + ln, n)
+            exact = Pp[lo - 1]
+            if np.abs(bp[b, h - 1] - exact).max() > tol * np.abs(exact).max():
+                # not forgotten: run this chunk again from the exact covariance
+                rp, ry, rl = _riccati(F, Q, Gb[b:b + 1, h:], last[None].copy(), rI, steps - h)
+                Pp[lo:hi], Y[lo:hi], last = rp[0, :hi - lo], ry[0, :hi - lo], rl[0]
+            else:
+                Pp[lo:hi], Y[lo:hi], last = bp[b, h:h + hi - lo], by[b, h:h + hi - lo], bl[b]
+    # the filtered means: m_f = m_p - L (G m_p[:k] - b) with L = Pp[:, :k] Y, i.e.
+    # m_f[t] = A_t m_f[t-1] + L_t b_t, A_t = (I - L_t [G_t 0]) F (no F at frame 0)
+    L = Pp[:, :, :k] @ Y
+    Ct = np.zeros((n, d2, d2))                     # I - K_t H_t = I - L_t [G_t 0]
+    Ct[:, :, :k] = -(L @ Gf)
+    Ct += np.eye(d2)
+    A = Ct.copy()
+    A[1:] = A[1:] @ F
+    mf = _linear_recursion(A, (L @ bt[:, :, None])[:, :, 0], m, chunk)
+    # the smoothed means (modified Bryson-Frazier): l_t = (I - K_t H_t)^T F^T l_{t+1} - u_t,
+    # u_t = [Y_t (b_t - G_t mp_t[:k]); 0] (H^T S^-1 times the innovation), l_n = 0;
+    # ms_t = mp_t - Pp_t l_t
+    mp = np.empty_like(mf)
+    mp[0] = m
+    mp[1:] = mf[:-1] @ F.T
+    innov = np.zeros_like(mf)
+    innov[:, :k] = (Y @ (bt - (Gf @ mp[:, :k, None])[:, :, 0])[:, :, None])[:, :, 0]
+    Bt = np.swapaxes(Ct, 1, 2) @ F.T
+    lam = _linear_recursion(Bt[::-1], -innov[::-1], np.zeros(d2), chunk)[::-1]
+    return mp - (Pp @ lam[:, :, None])[:, :, 0]
 
 
 @register
