@@ -111,7 +111,7 @@ def _riccati(F: NDArray[np.float64], Q: NDArray[np.float64], Gf: NDArray[np.floa
 
 def rts_smooth(F: NDArray[np.float64], Q: NDArray[np.float64], W: NDArray[np.float64],
                yc: NDArray[np.float64], obs: NDArray[np.bool_], m: NDArray[np.float64],
-               P: NDArray[np.float64], r: float, *, chunk: int = 256, warmup: int = 64,
+               P: NDArray[np.float64], r: float, *, chunk: int | None = None, warmup: int = 64,
                tol: float = 1e-12) -> NDArray[np.float64]:
     """Kalman filter + Rauch-Tung-Striebel smoother: the smoothed states ``(n, d)``.
 
@@ -122,7 +122,8 @@ def rts_smooth(F: NDArray[np.float64], Q: NDArray[np.float64], W: NDArray[np.flo
 
     The textbook filter and RTS smoother (``tests/test_fill_fast_paths.py`` keeps that plain loop),
     computed with a per-frame Python loop about ``chunk + warmup`` frames long instead of the
-    take's length:
+    take's length (``chunk`` by default about ``sqrt(n warmup / 17)`` frames for the covariances and
+    ``sqrt(n / 2)`` for the means: where a batched step's fixed cost balances its per-chunk cost):
 
     - the measurement update is :func:`_update`'s k x k form, the Gram matrix ``Wo^T Wo`` once per
       distinct pattern of observed coordinates, ``Wo^T x_o`` of every frame in one product.
@@ -177,8 +178,10 @@ def rts_smooth(F: NDArray[np.float64], Q: NDArray[np.float64], W: NDArray[np.flo
     Y[0] = np.linalg.inv(rI + Gf[0] @ P[:k, :k])
     Pf0 = P - P[:, :k] @ (Y[0] @ (Gf[0] @ P[:k, :]))
     rest = n - 1
+    c_cov = chunk if chunk is not None else max(16, int(round(np.sqrt(n * warmup / 17))))
+    c_mean = chunk if chunk is not None else max(8, int(round(np.sqrt(n / 2))))
     if rest > 0:
-        nb = max(1, (rest - warmup) // chunk) if rest > chunk + warmup else 1
+        nb = max(1, (rest - warmup) // c_cov) if rest > c_cov + warmup else 1
         h = warmup if nb > 1 else 0
         ln = -(-(rest - h) // nb)
         steps = ln + h
@@ -210,7 +213,7 @@ def rts_smooth(F: NDArray[np.float64], Q: NDArray[np.float64], W: NDArray[np.flo
     Ct += np.eye(d2)
     A = Ct.copy()
     A[1:] = A[1:] @ F
-    mf = _linear_recursion(A, (L @ bt[:, :, None])[:, :, 0], m, chunk)
+    mf = _linear_recursion(A, (L @ bt[:, :, None])[:, :, 0], m, c_mean)
     # the smoothed means (modified Bryson-Frazier): l_t = (I - K_t H_t)^T F^T l_{t+1} - u_t,
     # u_t = [Y_t (b_t - G_t mp_t[:k]); 0] (H^T S^-1 times the innovation), l_n = 0;
     # ms_t = mp_t - Pp_t l_t
@@ -220,7 +223,7 @@ def rts_smooth(F: NDArray[np.float64], Q: NDArray[np.float64], W: NDArray[np.flo
     innov = np.zeros_like(mf)
     innov[:, :k] = (Y @ (bt - (Gf @ mp[:, :k, None])[:, :, 0])[:, :, None])[:, :, 0]
     Bt = np.swapaxes(Ct, 1, 2) @ F.T
-    lam = _linear_recursion(Bt[::-1], -innov[::-1], np.zeros(d2), chunk)[::-1]
+    lam = _linear_recursion(Bt[::-1], -innov[::-1], np.zeros(d2), c_mean)[::-1]
     return mp - (Pp @ lam[:, :, None])[:, :, 0]
 
 
