@@ -56,9 +56,10 @@ def _linear_recursion(A: NDArray[np.float64], c: NDArray[np.float64], x0: NDArra
     """``x_t = A_t x_{t-1} + c_t`` for ``t = 0 .. n-1`` from ``x_{-1} = x0``: the states ``(n, d)``.
 
     Exact linear algebra in chunks of ``chunk`` frames run side by side: each chunk from a zero
-    state, carrying the product of its ``A_t`` along, then the chunks' true starting states one
-    after another (``x_t = y_t + (A_t ... A_s) x_{s-1}``). The per-frame Python loop is as long as
-    one chunk, not the take.
+    state, carrying the product of its ``A_t`` along (only its last value is kept), then the
+    chunks' true starting states one after another (``x_end = y_end + (A_end ... A_s) x_{s-1}``),
+    then every chunk again from its true start. The per-frame Python loop is as long as one
+    chunk, not the take.
     """
     n, d = c.shape
     nb = max(1, -(-n // chunk))
@@ -68,19 +69,22 @@ def _linear_recursion(A: NDArray[np.float64], c: NDArray[np.float64], x0: NDArra
         A = np.concatenate([A, np.broadcast_to(np.eye(d), (pad, d, d))])
         c = np.concatenate([c, np.zeros((pad, d))])
     Ab, cb = A.reshape(nb, ln, d, d), c.reshape(nb, ln, d, 1)
-    ys, prods = np.empty((nb, ln, d, 1)), np.empty((nb, ln, d, d))
     y = np.zeros((nb, d, 1))
     pr = np.broadcast_to(np.eye(d), (nb, d, d))
     for i in range(ln):
         a = Ab[:, i]
         y = a @ y + cb[:, i]
         pr = a @ pr
-        ys[:, i], prods[:, i] = y, pr
-    out = np.empty((nb, ln, d))
-    start = np.asarray(x0, dtype=np.float64)
+    starts = np.empty((nb, d, 1))
+    s0 = np.asarray(x0, dtype=np.float64)[:, None]
     for b in range(nb):
-        out[b] = ys[b, :, :, 0] + prods[b] @ start
-        start = out[b, -1]
+        starts[b] = s0
+        s0 = y[b] + pr[b] @ s0
+    out = np.empty((nb, ln, d, 1))
+    x = starts
+    for i in range(ln):
+        x = Ab[:, i] @ x + cb[:, i]
+        out[:, i] = x
     return out.reshape(nb * ln, d)[:n]
 
 
