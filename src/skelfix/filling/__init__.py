@@ -15,6 +15,7 @@ from .. import gap_rule
 from .._registry import Registry
 from ..motion import Motion
 from ._base import FillMethod, Gap, gaps
+from ._curves import c1_edges as c1_edges_fix
 
 __all__ = ["fill", "fillable_mask", "methods", "get_method", "register", "FillMethod", "Gap", "gaps"]
 
@@ -80,6 +81,7 @@ def fill(
     method: str | FillMethod = "linear",
     max_gap_s: float | None = 1.0,
     source: Motion | None = None,
+    c1_edges: bool = False,
     **params: Any,
 ) -> Motion:
     """Fill the missing samples (NaN) of ``motion``.
@@ -99,6 +101,13 @@ def fill(
         ``motion``'s own positions array, which is overwritten (no copy of a long take), and the
         samples it may not write are taken from ``source`` (NaN where ``motion`` has NaN). The
         result is the same.
+    c1_edges
+        After the method, remove the velocity step where each filled span meets the observed data
+        (:func:`skelfix.filling._curves.c1_edges`: an offset that is zero at the edge frame and
+        fades out over at most 0.15 s / half the span, correcting only the part of the mismatch
+        above the observed data's velocity scatter). Off by default: it lowers PCA's and the
+        Kalman smoother's error but not dsra's (``docs/benchmarks.md``, "Issue 10: C1 edges in
+        the fill (edge-c1)").
     **params
         The method's parameters.
 
@@ -142,6 +151,9 @@ def fill(
             est[~wrote & ~present] = np.nan
         else:
             np.copyto(est, pos, where=~wrote[..., None])  # in place: no third take-sized array
+        if c1_edges and wrote.any():   # after the copy: the edges' observed frames are the data's
+            observed = ~np.isnan(pos[..., 0]) if present is None else present
+            c1_edges_fix(est, observed, wrote, np.asarray(motion.time, dtype=np.float64))
         est.setflags(write=False)  # ours alone: the new Motion shares it instead of copying
         out = est
     return motion.replace(
@@ -149,5 +161,6 @@ def fill(
         filled=motion.filled | wrote,
         op="fill",
         params={"method": m.name, "max_gap_s": max_gap_s, **m.get_params(),
+                **({"c1_edges": True} if c1_edges else {}),
                 "n_filled": int(wrote.sum())},
     )

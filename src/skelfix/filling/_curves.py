@@ -189,3 +189,104 @@ def pchip_at(x: NDArray[np.float64], y: NDArray[np.float64], xq: NDArray[np.floa
 def smoothstep(w: NDArray[np.float64]) -> NDArray[np.float64]:
     """``3w^2 - 2w^3``: 0 and 1 at the ends with zero slope (a velocity-preserving blend)."""
     return w * w * (3.0 - 2.0 * w)
+
+
+def _edge_velocity(x: NDArray[np.float64], t: NDArray[np.float64], t_edge: float,
+                   fit: str) -> NDArray[np.float64]:
+    """Velocity ``(3,)`` of the observed run ``x`` ``(k, 3)`` at times ``t`` ``(k,)``, at ``t_edge``.
+
+    ``fit="linear"``: the least-squares slope of the run (robust, lags a turning motion);
+    ``fit="quadratic"``: the derivative at ``t_edge`` of a least-squares parabola (needs 4+ frames,
+    falls back to the slope)."""
+    tc = t - t_edge
+    if fit == "quadratic" and x.shape[0] >= 4:
+        a = np.stack([np.ones_like(tc), tc, tc * tc], axis=1)
+        coef = np.linalg.lstsq(a, x, rcond=None)[0]
+        return np.asarray(coef[1], dtype=np.float64)
+    tm = tc - tc.mean()
+    return np.asarray((tm @ (x - x.mean(axis=0))) / float(tm @ tm), dtype=np.float64)
+
+
+def _fade(tt: NDArray[np.float64], big_t: float, h: float) -> NDArray[np.float64]:
+    """``T * g(tt / T) / (g(h / T) / (h / T))`` with ``g(s) = s - 3 s**3 + 2 s**4``: zero at 0 and at
+    ``T``, slope 1 and no curvature at 0 (so the two filled steps next to the edge both get the
+    correction: no step at an end edge either), slope 0 at ``T``; scaled so that the first step
+    (``tt = h``) gets exactly ``h``."""
+    s = tt / big_t
+    s1 = h / big_t
+    return np.asarray(big_t * (s - 3.0 * s**3 + 2.0 * s**4) / (1.0 - 3.0 * s1**2 + 2.0 * s1**3),
+                      dtype=np.float64)
+
+
+def _shrink(m: NDArray[np.float64], x: NDArray[np.float64], t: NDArray[np.float64],
+            deadband: float) -> NDArray[np.float64]:
+    """``m`` shortened by ``deadband`` times the scatter of the velocities of ``x`` (0 if shorter)."""
+    if deadband <= 0 or x.shape[0] < 3:
+        return m
+    v = np.diff(x, axis=0) / np.diff(t)[:, None]
+    tau = deadband * float(np.sqrt(np.mean(np.sum((v - v.mean(axis=0)) ** 2, axis=1))))
+    size = float(np.sqrt(m @ m))
+    return m * max(0.0, 1.0 - tau / size) if size > 0 else m
+
+
+def c1_edges(est: NDArray[np.float64], observed: NDArray[np.bool_], wrote: NDArray[np.bool_],
+             time: NDArray[np.float64], /, *, fade_s: float = 0.15, n_obs: int = 5,
+             fit: str = "linear", deadband: float = 1.0) -> NDArray[np.float64]:
+    """Remove the velocity step where a filled span meets the observed data (in place; returns ``est``).
+
+    For each run ``[a, b)`` of ``wrote[:, j]`` (2+ frames) and each edge with 2+ observed frames
+    beside it, the velocity of the observed data at the edge is estimated from up to ``n_obs``
+    observed frames (``fit``, see :func:`_edge_velocity`) and the mismatch ``m`` with the fill's
+    step across the edge is removed by the offset ``m * _fade(tau)`` (``tau`` the time from the
+    edge's observed frame, ``T`` the fade: ``min(fade_s, about half the span)``): zero at the
+    observed frame and at ``T``, so observed samples and the fill beyond ``T`` are untouched; the
+    first filled step gets exactly the observed velocity and, the offset having no curvature at
+    the edge, so does (nearly) the second. Its largest value is at most about ``0.3 * |m| * T``
+    (``|m| * h`` for the shortest fades, ``h`` one frame): the correction moves the fill only as
+    far as the mismatch implies.
+    ``observed`` ``(n_frames, n_joints)`` marks the samples that are data (not filled, not missing).
+    Only the part of ``|m|`` above ``deadband`` times the observed velocity's own scatter (the RMS
+    deviation of its frame-to-frame velocities from their mean, 3+ observed frames) is removed: a
+    fill whose edge step is within the data's noise is left alone.
+    """
+    from ..flags import runs
+
+    n = est.shape[0]
+    if n < 3:
+        return est
+    dt = float(np.median(np.diff(time)))
+    lmax = max(2, int(round(fade_s / dt))) if dt > 0 else 2
+    for j in np.flatnonzero(wrote.any(axis=0)):
+        col_obs = observed[:, j]
+        for a, b in runs(wrote[:, j]):
+            span = b - a
+            if span < 2:
+                continue
+            fl = min(lmax, span // 2 + 1)
+            if fl < 2:
+                continue
+            # start edge: observed frames ending at a - 1
+            if a >= 2 and col_obs[a - 1] and col_obs[a - 2]:
+                lo = a - 1
+                while lo > 0 and lo > a - n_obs and col_obs[lo - 1]:
+                    lo -= 1
+                ta = time[a - 1]
+                v_obs = _edge_velocity(est[lo:a, j], time[lo:a], 0.5 * (ta + time[a]), fit)
+                h = time[a] - ta
+                m = _shrink(v_obs - (est[a, j] - est[a - 1, j]) / h, est[lo:a, j], time[lo:a], deadband)
+                tt = time[a:a + fl - 1] - ta
+                big_t = time[a - 1 + fl] - ta
+                est[a:a + fl - 1, j] += _fade(tt, big_t, h)[:, None] * m[None, :]
+            # end edge: observed frames starting at b
+            if b + 1 < n and col_obs[b] and col_obs[b + 1]:
+                hi = b + 1
+                while hi < n and hi < b + n_obs and col_obs[hi]:
+                    hi += 1
+                tb = time[b]
+                v_obs = _edge_velocity(est[b:hi, j], time[b:hi], 0.5 * (tb + time[b - 1]), fit)
+                h = tb - time[b - 1]
+                m = _shrink(v_obs - (est[b, j] - est[b - 1, j]) / h, est[b:hi, j], time[b:hi], deadband)
+                tt = tb - time[b - fl + 1:b]
+                big_t = tb - time[b - fl]
+                est[b - fl + 1:b, j] -= _fade(tt, big_t, h)[:, None] * m[None, :]
+    return est
