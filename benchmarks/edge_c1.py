@@ -57,6 +57,12 @@ def _steps(x: np.ndarray, t: np.ndarray, j: int, a: int, b: int, sym: bool) -> l
     return res
 
 
+def _per_gap(total: float, med: dict[tuple[str, str, int], list[float]], g: str, lo: int,
+             hi: int) -> float:
+    """A pooled MED x gap sum over the group's rows of ``lo..hi`` frames, per frame of gap."""
+    return total / max(1, sum(k[2] for k in med if k[0] == g and lo <= k[2] <= hi))
+
+
 def sc_e(x: np.ndarray, truth: np.ndarray, deleted: np.ndarray, t: np.ndarray,
          parents: Any) -> list[float]:
     """The bench's ``vel_jump_mm_s`` values of one case (crossing velocity minus the truth's)."""
@@ -85,7 +91,9 @@ def main() -> None:
     except ImportError:
         limit = None
     for name in args.methods.split(","):
-        meth = get_method(name)
+        # "average@pca+kalman": average with the C1 correction on those candidates' estimates
+        base, _, c1c = name.partition("@")
+        meth = get_method(base, **({"c1_candidates": tuple(c1c.split("+"))} if c1c else {}))
         med: dict[str, dict[tuple[str, str, int], list[float]]] = {v: defaultdict(list) for v in variants}
         spans: dict[str, list[tuple[float, float, float, float]]] = {v: [] for v in variants}
         vj: dict[str, list[float]] = {v: [] for v in variants}
@@ -126,8 +134,12 @@ def main() -> None:
             print(f"{name:8s} {v:8s} spans {sp.shape[0]}: step > truth {np.mean(fl > tr):.3f} "
                   f"(at the meeting frame {np.mean(fls > trs):.3f}), median step/truth "
                   f"{np.median(fl / np.maximum(tr, 1e-9)):.2f} ({np.median(fls / np.maximum(trs, 1e-9)):.2f}),"
-                  f" bench vel_jump mean {np.mean(vj[v]):.0f} mm/s | pooled MED / raw "
-                  f"(3-6/15+): " + "; ".join(parts), flush=True)
+                  f" bench vel_jump mean {np.mean(vj[v]):.0f} mm/s | pooled MED (mm, 3-6 / 15+) "
+                  + "; ".join(f"{g} {_per_gap(pooled(v, g, 3, 6), med[v], g, 3, 6):.2f} / "
+                              f"{_per_gap(pooled(v, g, 15, 10**6), med[v], g, 15, 10**6):.2f}"
+                              for g in groups)
+                  + " | pooled MED / raw "
+                  "(3-6/15+): " + "; ".join(parts), flush=True)
     if limit is not None:
         limit.unregister()
 

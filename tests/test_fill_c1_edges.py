@@ -98,3 +98,21 @@ def test_fill_option_lowers_a_kinked_fill() -> None:
     # the filled steps next to the data continue the observed motion (the slope of 5 observed frames:
     # it lags the parabola by 2 frames, so the step left is about 2-3 frames of acceleration)
     assert max(start_c1, end_c1) <= 3.5 * step_truth
+
+
+def test_average_c1_candidates_reaches_the_candidates() -> None:
+    # Average(c1_candidates=...) corrects those candidates' estimates (off by default)
+    pos = np.zeros((N, SK.n_joints, 3))
+    pos[..., 0] = (T[:, None] - 2.0) ** 2 * 0.5 + 0.01 * np.arange(SK.n_joints)
+    pos[..., 1] = 1.0 + 0.2 * np.sin(2 * T)[:, None]
+    j, a, b = 5, 50, 68
+    inp = pos.copy()
+    inp[a:b, j] = np.nan
+    motion = Motion(positions=inp, time=T, skeleton=SK)
+    plain = fill(motion, method="average", candidates=("linear",))
+    c1 = fill(motion, method="average", candidates=("linear",), c1_candidates=("linear",))
+    np.testing.assert_array_equal(c1.positions[~c1.filled], inp[~c1.filled])
+    assert c1.filled[a:b, j].all()
+    err_plain = np.linalg.norm(plain.positions[a:b, j] - pos[a:b, j], axis=1).mean()
+    err_c1 = np.linalg.norm(c1.positions[a:b, j] - pos[a:b, j], axis=1).mean()
+    assert err_c1 < 0.9 * err_plain

@@ -343,6 +343,11 @@ class Average(FillMethod):
     min_share
         A candidate whose mean weight over a class's probes is below this share is not run on
         the class's gaps (a cost saving; 0 = every candidate in the running is run).
+    c1_candidates
+        Candidates whose estimates (pseudo-gaps and gaps alike) get the C1 edge correction of
+        ``fill(c1_edges=True)`` (:func:`skelfix.filling._curves.c1_edges`). Empty by default: on
+        ``pca``/``kalman`` it was within 3 % either way (``docs/benchmarks.md``, "C1 edges in the
+        fill (edge-c1)").
     """
 
     name = "average"
@@ -362,6 +367,7 @@ class Average(FillMethod):
     short_frames: int = 0
     pose_frames: int = 3
     min_share: float = 0.01
+    c1_candidates: tuple[str, ...] = ()   # off: docs/benchmarks.md, "C1 edges in the fill (edge-c1)"
 
     def validate(self) -> None:
         c = self.candidates
@@ -369,6 +375,10 @@ class Average(FillMethod):
                     isinstance(c, tuple) and len(c) > 0
                     and all(isinstance(x, str) and x not in _EXCLUDED for x in c),
                     "a non-empty tuple of fill method names (not 'average' or 'auto')")
+        c1 = self.c1_candidates
+        check_param("average", "c1_candidates", c1,
+                    isinstance(c1, tuple) and all(isinstance(x, str) for x in c1),
+                    "a tuple of candidate names whose estimates get fill's C1 edge correction")
         check_param("average", "power", self.power, _is_num(self.power) and self.power > 0,
                     "a float > 0")
         check_param("average", "prune", self.prune, _is_num(self.prune) and 1 <= self.prune <= 1e6,
@@ -405,6 +415,19 @@ class Average(FillMethod):
     def _call(self, name: str, pos: NDArray[np.float64], time: NDArray[np.float64],
               want: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
         """Estimates of candidate ``name`` for the ``want`` samples of ``pos`` (NaN elsewhere)."""
+        out = self._call_raw(name, pos, time, want, skeleton)
+        if name in self.c1_candidates:   # the C1 edge correction of fill(c1_edges=True), on this candidate
+            from ._curves import c1_edges
+
+            wrote = want & np.isfinite(out).all(axis=2)
+            if wrote.any():
+                tmp = np.where(wrote[..., None], out, pos)
+                c1_edges(tmp, ~np.isnan(pos[..., 0]), wrote, np.asarray(time, dtype=np.float64))
+                out[wrote] = tmp[wrote]
+        return out
+
+    def _call_raw(self, name: str, pos: NDArray[np.float64], time: NDArray[np.float64],
+                  want: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
         from . import get_method
 
         fm = get_method(name)
