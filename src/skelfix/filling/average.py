@@ -346,8 +346,8 @@ class Average(FillMethod):
     c1_candidates
         Candidates whose estimates (pseudo-gaps and gaps alike) get the C1 edge correction of
         ``fill(c1_edges=True)`` (:func:`skelfix.filling._curves.c1_edges`). Empty by default: on
-        ``pca``/``kalman`` it was within 3 % either way (``docs/benchmarks.md``, "C1 edges in the
-        fill (edge-c1)").
+        ``pca``/``kalman`` it was within 1 % either way on 15+ frame gaps and -4 to +7 % on 3-6
+        frame gaps (``docs/benchmarks.md``, "C1 edges in the fill (edge-c1)").
     """
 
     name = "average"
