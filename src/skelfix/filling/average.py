@@ -349,6 +349,11 @@ class Average(FillMethod):
         24 pooled figures and the rows above the best baseline 35 -> 24, but raises mocap's
         3-6 frame figure on one draw by 2.6 % (``docs/benchmarks.md``, "oracle bounds and the
         weights (avg-rows)"); its cost is not measured against the 3x dsra budget yet.
+    c1_candidates
+        Candidates whose estimates (pseudo-gaps and gaps alike) get the C1 edge correction of
+        ``fill(c1_edges=True)`` (:func:`skelfix.filling._curves.c1_edges`). Empty by default: on
+        ``pca``/``kalman`` it was within 1 % either way on 15+ frame gaps and -4 to +7 % on 3-6
+        frame gaps (``docs/benchmarks.md``, "C1 edges in the fill (edge-c1)").
     """
 
     name = "average"
@@ -371,6 +376,7 @@ class Average(FillMethod):
     pseudo_rings: int = 1
     per_side: int = 1
     proxy: bool = False
+    c1_candidates: tuple[str, ...] = ()   # off: docs/benchmarks.md, "C1 edges in the fill (edge-c1)"
 
     def validate(self) -> None:
         c = self.candidates
@@ -378,6 +384,10 @@ class Average(FillMethod):
                     isinstance(c, tuple) and len(c) > 0
                     and all(isinstance(x, str) and x not in _EXCLUDED for x in c),
                     "a non-empty tuple of fill method names (not 'average' or 'auto')")
+        c1 = self.c1_candidates
+        check_param("average", "c1_candidates", c1,
+                    isinstance(c1, tuple) and all(isinstance(x, str) for x in c1),
+                    "a tuple of candidate names whose estimates get fill's C1 edge correction")
         check_param("average", "power", self.power, _is_num(self.power) and self.power > 0,
                     "a float > 0")
         check_param("average", "prune", self.prune, _is_num(self.prune) and 1 <= self.prune <= 1e6,
@@ -420,6 +430,19 @@ class Average(FillMethod):
     def _call(self, name: str, pos: NDArray[np.float64], time: NDArray[np.float64],
               want: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
         """Estimates of candidate ``name`` for the ``want`` samples of ``pos`` (NaN elsewhere)."""
+        out = self._call_raw(name, pos, time, want, skeleton)
+        if name in self.c1_candidates:   # the C1 edge correction of fill(c1_edges=True), on this candidate
+            from ._curves import c1_edges
+
+            wrote = want & np.isfinite(out).all(axis=2)
+            if wrote.any():
+                tmp = np.where(wrote[..., None], out, pos)
+                c1_edges(tmp, ~np.isnan(pos[..., 0]), wrote, np.asarray(time, dtype=np.float64))
+                out[wrote] = tmp[wrote]
+        return out
+
+    def _call_raw(self, name: str, pos: NDArray[np.float64], time: NDArray[np.float64],
+                  want: NDArray[np.bool_], skeleton: Skeleton) -> NDArray[np.float64]:
         from . import get_method
 
         fm = get_method(name)
