@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import lapack
 
 from .._errors import DataError, check_param
 from ..filling import get_method
@@ -1008,17 +1009,24 @@ class Compensator:
             lam = _POSE_RIDGE * float(np.trace(k)) / rows.size + 1e-12
             cache["lam", key] = lam
             k.flat[:: rows.size + 1] += lam
-            # the inverse (one LAPACK call, faster here than a Cholesky solve with an identity)
-            # gives the solve and the diagonal: 1 - leverage of each training row (ridge hat
-            # matrix I - lam (K + lam I)^-1, plus the mean's 1/n), the leave-one-out residual
-            # being the residual over it
-            kinv = np.linalg.inv(k)
-            keep = np.maximum(lam * np.diag(kinv) - 1.0 / rows.size, 1e-3)
-            hit = cache[key] = (pw, xm, xc, kinv, keep)
-        pw, xm, xc, kinv, keep = hit
+            # K + lam I is symmetric positive definite (lam > 0): its Cholesky factor L gives
+            # the solve (dpotrs, per joint) and the diagonal of the inverse (K^-1 = L^-T L^-1:
+            # the column sums of squares of L^-1), which is 1 - leverage of each training row
+            # (ridge hat matrix I - lam (K + lam I)^-1, plus the mean's 1/n), the leave-one-out
+            # residual being the residual over it. About half the time of np.linalg.inv (an LU
+            # solve against the identity) and of the inverse from the factor (dpotri); the same
+            # figures to rounding (relative 1e-15 on the shared takes' windows)
+            fac, info = lapack.dpotrf(k, lower=1, clean=1, overwrite_a=1)
+            if info == 0:
+                linv, info = lapack.dtrtri(fac, lower=1)
+            if info != 0:                    # not positive definite in floating point
+                return
+            keep = np.maximum(lam * np.einsum("ij,ij->j", linv, linv) - 1.0 / rows.size, 1e-3)
+            hit = cache[key] = (pw, xm, xc, fac, keep)
+        pw, xm, xc, fac, keep = hit
         y = pw[:, j] - pw[:, a]
         ym = y.mean(axis=0)
-        alpha = kinv @ (y - ym)
+        alpha, _ = lapack.dpotrs(fac, y - ym, lower=1)
         w = xc.T @ alpha
         m3 = w.shape[0]
         s.px_feat[j] = feat
@@ -1086,33 +1094,35 @@ class Compensator:
         if hmax < 1 or n < nf + 1:
             return
         # the velocity fitted at each row over the nf rows ending there (all observed: else NaN)
+        # (rows nf - 1 .. n - 1 and the pretend gaps' first frames 0 .. n - 1 as slices and
+        # broadcasts rather than gathers: the same figures, fewer copies)
         v = np.full(x.shape, np.nan)
-        r0 = np.arange(nf - 1, n)
-        num = np.zeros((r0.size,) + x.shape[1:])
-        den = np.zeros(r0.size)
+        r0 = nf - 1
+        num = np.zeros((n - r0,) + x.shape[1:])
+        den = np.zeros(n - r0)
         for q in range(1, nf):
-            tau = tm[r0 - q] - tm[r0]
-            num += tau[:, None, None] * (x[r0 - q] - x[r0])
+            tau = tm[r0 - q: n - q] - tm[r0:]
+            num += tau[:, None, None] * (x[r0 - q: n - q] - x[r0:])
             den += tau * tau
-        v[r0] = num / den[:, None, None]
+        v[r0:] = num / den[:, None, None]
         hs = _BT_HS[_BT_HS <= hmax]
         src = np.arange(n)[None, :]
         dst = src + hs[:, None]                          # (H, n)
         inside = dst < n
         dst = np.minimum(dst, n - 1)
-        tau = tm[dst] - tm[src]
+        tau = tm[dst] - tm[None, :]
         g = tau if self.damping_s is None else self.damping_s * (1.0 - np.exp(-tau / self.damping_s))
-        d = x[dst] - x[src]                              # (H, n, m, 3) the truth's displacement
-        pv = v[src] * g[..., None, None]
-        pp = d - (res[dst] - res[src])
+        d = x[dst] - x[None]                             # (H, n, m, 3) the truth's displacement
+        pv = v[None] * g[..., None, None]
+        pp = d - (res[dst] - res[None])
         # NaN wherever a sample, the velocity or a residual is missing
         valid = inside[..., None] & np.isfinite(pv[..., 0] + pp[..., 0])
         cnt = valid.sum(axis=1)                          # (H, m)
         good = cnt >= _BT_MIN
         vm = valid[..., None]
         d = np.where(vm, d, 0.0)
-        pv = np.where(vm, pv, 0.0)
-        pp = np.where(vm, pp, 0.0)
+        q = np.where(vm, np.stack((pv, pp)), 0.0)      # (2, H, n, m, 3)
+        pv, pp = q[0], q[1]
 
         hn, nn, mm = d.shape[:3]
         ones = np.ones(nn)
@@ -1122,8 +1132,12 @@ class Compensator:
             # faster here than np.einsum or a reduction over two strided axes
             return (ones @ (a * b).reshape(hn, nn, mm * 3)).reshape(hn, mm, 3).sum(axis=-1)
 
-        cv = np.clip(dot(d, pv) / np.maximum(dot(pv, pv), 1e-12), 0.0, 1.0)
-        cp = np.clip(dot(d, pp) / np.maximum(dot(pp, pp), 1e-12), 0.0, 1.0)
+        # the four sums of the two scales in one product with ones (the same per-slice sums
+        # as four calls of dot): d.pv, d.pp, pv.pv, pp.pp
+        sums = (ones @ np.concatenate((d * q, q * q)).reshape(4 * hn, nn, mm * 3))
+        sums = sums.reshape(4, hn, mm, 3).sum(axis=-1)
+        cv = np.clip(sums[0] / np.maximum(sums[2], 1e-12), 0.0, 1.0)
+        cp = np.clip(sums[1] / np.maximum(sums[3], 1e-12), 0.0, 1.0)
         if self.backtest == "blend":
             ev, ep = d - pv, d - pp
             mse = np.stack((dot(d, d), dot(ev, ev), dot(ep, ep)), axis=-1) / np.maximum(cnt, 1)[..., None]
