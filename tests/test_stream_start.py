@@ -26,7 +26,8 @@ LEG = [17, 18, 19]                      # right knee, ankle, foot: anchor right 
 def moving_body(seed: int = 3, n: int = 130, fps: float = 30.0) -> np.ndarray:
     """Every joint on its own slow smooth path with 2 mm noise; the arm and the leg lost from A
     for 30 frames; the left knee missing in a few frames of the window and lost from A too (its
-    training rows differ from the leg's and the arm's)."""
+    anchor and training rows differ from the leg's and the arm's), the left hand tip missing in
+    two frames of the window (the arm's anchor, other training rows)."""
     rng = np.random.default_rng(seed)
     nj = SK.n_joints
     t = np.arange(n) / fps
@@ -39,6 +40,7 @@ def moving_body(seed: int = 3, n: int = 130, fps: float = 30.0) -> np.ndarray:
     pos[A:A + 30, ARM + LEG] = np.nan
     pos[[40, 47, 55], 13] = np.nan
     pos[A:A + 30, 13] = np.nan
+    pos[[35, 50], 21] = np.nan
     return pos
 
 
@@ -109,7 +111,7 @@ def test_started_pose_models_match_the_plain_per_joint_fit(monkeypatch):
     started = {j for _, j in checked}
     assert set(ARM + LEG + [13]) <= started
     # in the frame where the limbs were lost: joints sharing a factor (the arm's five, the
-    # leg's three) and at least three different factors (arm, leg, the knee's own rows)
+    # leg's three) and four different factors (arm, hand tip, leg, knee)
     first = [k for e, k in keys if e == A]
     assert len(first) == len(ARM + LEG) + 1
-    assert len(set(first)) >= 3 and len(set(first)) < len(first)
+    assert len(set(first)) == 4
