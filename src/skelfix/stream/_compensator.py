@@ -989,6 +989,9 @@ class Compensator:
             idx, ow = self._window_obs(s, e, last)
             feat = obs_e & np.isfinite(prev[:, 0])
             cache["feat"] = (idx, ow, feat, ow[:, feat].all(axis=1))
+            # the features' columns in a frame's flat coordinates, and each column's axis
+            fcols = (3 * np.flatnonzero(feat)[:, None] + np.arange(3)).ravel()
+            cache["cols"] = (fcols, fcols % 3)
         idx, ow, feat, feat_rows = cache["feat"]
         rows = np.flatnonzero(ow[:, j] & feat_rows)
         if rows.size < _POSE_MIN_ROWS or feat.sum() < 3:
@@ -1002,7 +1005,13 @@ class Compensator:
         hit = cache.get(key)
         if hit is None:
             pw = s.pos[idx[rows]]
-            x = (pw[:, feat] - pw[:, a:a + 1]).reshape(rows.size, -1)
+            # the features relative to the anchor, (rows, 3 x features): the same differences
+            # as (pw[:, feat] - pw[:, a:a + 1]), taken as two gathers of flat columns and one
+            # subtraction (a broadcast over a last axis of 3 is slow in numpy), written in C
+            # order as before (the gathers are column-major: the mean would sum in another order)
+            fcols, axes = cache["cols"]
+            pf = pw.reshape(rows.size, -1)
+            x = np.subtract(pf[:, fcols], pf[:, axes + 3 * a], order="C")
             xm = x.mean(axis=0)
             xc = x - xm
             k = xc @ xc.T
