@@ -1105,15 +1105,17 @@ class Compensator:
         # the velocity fitted at each row over the nf rows ending there (all observed: else NaN)
         # (rows nf - 1 .. n - 1 and the pretend gaps' first frames 0 .. n - 1 as slices and
         # broadcasts rather than gathers: the same figures, fewer copies)
-        v = np.full(x.shape, np.nan)
+        # (the joints' coordinates flattened, m x 3: a broadcast over a last axis of 3 is slow)
+        xf = x.reshape(n, -1)
+        v = np.full(xf.shape, np.nan)
         r0 = nf - 1
-        num = np.zeros((n - r0,) + x.shape[1:])
+        num = np.zeros((n - r0, xf.shape[1]))
         den = np.zeros(n - r0)
         for q in range(1, nf):
             tau = tm[r0 - q: n - q] - tm[r0:]
-            num += tau[:, None, None] * (x[r0 - q: n - q] - x[r0:])
+            num += tau[:, None] * (xf[r0 - q: n - q] - xf[r0:])
             den += tau * tau
-        v[r0:] = num / den[:, None, None]
+        v[r0:] = num / den[:, None]
         hs = _BT_HS[_BT_HS <= hmax]
         src = np.arange(n)[None, :]
         dst = src + hs[:, None]                          # (H, n)
@@ -1122,18 +1124,18 @@ class Compensator:
         tau = tm[dst] - tm[None, :]
         g = tau if self.damping_s is None else self.damping_s * (1.0 - np.exp(-tau / self.damping_s))
         d = x[dst] - x[None]                             # (H, n, m, 3) the truth's displacement
-        pv = v[None] * g[..., None, None]
+        hn, nn, mm = d.shape[:3]
+        pv = (v[None] * g[..., None]).reshape(d.shape)
         pp = d - (res[dst] - res[None])
         # NaN wherever a sample, the velocity or a residual is missing
         valid = inside[..., None] & np.isfinite(pv[..., 0] + pp[..., 0])
         cnt = valid.sum(axis=1)                          # (H, m)
         good = cnt >= _BT_MIN
-        vm = valid[..., None]
+        vm = np.repeat(valid, 3, axis=-1).reshape(d.shape)   # (a mask as large as the data)
         d = np.where(vm, d, 0.0)
         q = np.where(vm, np.stack((pv, pp)), 0.0)      # (2, H, n, m, 3)
         pv, pp = q[0], q[1]
 
-        hn, nn, mm = d.shape[:3]
         ones = np.ones(nn)
 
         def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
