@@ -1111,9 +1111,9 @@ class Compensator:
         r0 = nf - 1
         num = np.zeros((n - r0, xf.shape[1]))
         den = np.zeros(n - r0)
-        for q in range(1, nf):
-            tau = tm[r0 - q: n - q] - tm[r0:]
-            num += tau[:, None] * (xf[r0 - q: n - q] - xf[r0:])
+        for lag in range(1, nf):
+            tau = tm[r0 - lag: n - lag] - tm[r0:]
+            num += tau[:, None] * (xf[r0 - lag: n - lag] - xf[r0:])
             den += tau * tau
         v[r0:] = num / den[:, None]
         hs = _BT_HS[_BT_HS <= hmax]
