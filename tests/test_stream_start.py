@@ -115,3 +115,61 @@ def test_started_pose_models_match_the_plain_per_joint_fit(monkeypatch):
     first = [k for e, k in keys if e == A]
     assert len(first) == len(ARM + LEG) + 1
     assert len(set(first)) == 4
+
+
+def _plain_backtest(x: np.ndarray, res: np.ndarray, tm: np.ndarray, nf: int,
+                    damping_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The back-test's velocity and pose scales of one joint, per judged horizon, by loops:
+    ``(H, 2)`` scales and ``(H,)`` whether the horizon had enough pairs."""
+    n = x.shape[0]
+    hs = comp_mod._BT_HS[comp_mod._BT_HS <= min(comp_mod._BT_H, n - 1)]
+    out = np.zeros((hs.size, 2))
+    good = np.zeros(hs.size, dtype=bool)
+    for c, h in enumerate(hs.tolist()):
+        sums = np.zeros(4)                          # d.pv, pv.pv, d.pp, pp.pp
+        cnt = 0
+        for r in range(nf - 1, n - h):
+            num, den = np.zeros(3), 0.0
+            for lag in range(1, nf):
+                tau = tm[r - lag] - tm[r]
+                num = num + tau * (x[r - lag] - x[r])
+                den += tau * tau
+            tau = tm[r + h] - tm[r]
+            pv = num / den * (damping_s * (1.0 - np.exp(-tau / damping_s)))
+            d = x[r + h] - x[r]
+            pp = d - (res[r + h] - res[r])
+            if not (np.isfinite(pv).all() and np.isfinite(pp).all()):
+                continue
+            cnt += 1
+            sums += [d @ pv, pv @ pv, d @ pp, pp @ pp]
+        out[c] = np.clip([sums[0] / max(sums[1], 1e-12), sums[2] / max(sums[3], 1e-12)], 0.0, 1.0)
+        good[c] = cnt >= comp_mod._BT_MIN
+    return out, good
+
+
+def test_back_test_scales_match_a_plain_loop(monkeypatch):
+    pos = moving_body()
+    comp = Compensator(SK, lookahead=3, method="pchip", max_gap_s=None)
+    seen: list[int] = []
+    orig = Compensator._backtest_now
+
+    def spy(self, s, js, x, res, tm):
+        orig(self, s, js, x, res, tm)
+        for c, j in enumerate(js):
+            if not s.bt_on[j]:
+                continue
+            sc, good = _plain_backtest(x[:, c], res[:, c], tm, self.fit_frames, self.damping_s)
+            hs = comp_mod._BT_HS[: sc.shape[0]]
+            # each horizon 1.._BT_H from the nearest judged one at or below it
+            for h in range(1, comp_mod._BT_H + 1):
+                i = int(np.searchsorted(hs, h, side="right")) - 1
+                judged = [k for k in range(i + 1) if good[k]]
+                want = sc[judged[-1] if judged else 0]
+                np.testing.assert_allclose(s.bt_w[j, h, :2], want, rtol=1e-9, atol=1e-12)
+            seen.append(j)
+
+    monkeypatch.setattr(Compensator, "_backtest_now", spy)
+    for f in range(pos.shape[0]):
+        comp.push(pos[f], t=f / 30.0)
+    comp.flush()
+    assert set(ARM + LEG) <= set(seen)
