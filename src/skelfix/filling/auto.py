@@ -62,7 +62,7 @@ def pseudo_spans(observed: NDArray[np.bool_], fillable: NDArray[np.bool_], /, pe
 def fallback_spans(observed: NDArray[np.bool_], j: int, a: int, b: int,
                     csum: NDArray[np.int64]) -> list[tuple[int, int]]:
     """Shorter pseudo-gaps (3/4, then 1/2 of the gap's length, at least 3 frames) beside gap
-    ``a .. b-1`` of joint ``j`` that has no same-length one (:func:`pseudo_spans`), ``MARGIN``
+    ``a:b`` (frames a to b - 1) of joint ``j`` that has no same-length one (:func:`pseudo_spans`), ``MARGIN``
     frames from it, the span and its two edge frames observed; ``csum`` is the cumulative count of
     ``observed`` with a leading row of zeros. Used by ``average`` and the expected error."""
     n = observed.shape[0]

@@ -830,7 +830,7 @@ class PseudoFills:
     values: NDArray[np.float64]
     #: per sample, 1 for the pseudo-gaps one gap length away (or shorter), 2 for those two
     #: lengths away (weighed with the real gap's own weights, see ``Average._ring_two``)
-    ring: NDArray[np.int8] | None = None
+    ring: NDArray[np.int8] | None
 
     @property
     def rings(self) -> int:
