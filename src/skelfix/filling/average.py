@@ -345,10 +345,11 @@ class Average(FillMethod):
         Also score every candidate on a neighbouring joint hidden at the gap's own frames, when it
         is observed there (the mirror joint, else the parent, else a child): the same motion phase
         on another joint; its error counts as one more pseudo-gap (a proxy that a candidate cannot
-        fill is left out for that gap). Off by default: on three bench draws it lowers 23 of the
-        24 pooled figures and the rows above the best baseline 35 -> 24, but raises mocap's
-        3-6 frame figure on one draw by 2.6 % (``docs/benchmarks.md``, "oracle bounds and the
-        weights (avg-rows)"); its cost is not measured against the 3x dsra budget yet.
+        fill is left out for that gap). Off by default: on four bench draws it lowers 28 of the
+        32 pooled figures and the rows above the best baseline 50 -> 38, but raises mocap's 3-6
+        frame figure on one draw by 2.6 % and Azure's 15+ on another by 2.5 %
+        (``docs/benchmarks.md``, "oracle bounds and the weights (avg-rows)"); it cost about the
+        same as without it on the 10-minute squat, not measured on the walk.
     c1_candidates
         Candidates whose estimates (pseudo-gaps and gaps alike) get the C1 edge correction of
         ``fill(c1_edges=True)`` (:func:`skelfix.filling._curves.c1_edges`). Empty by default: on
