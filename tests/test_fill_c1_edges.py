@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from skelfix import Motion, fill, skeletons
 from skelfix.filling._curves import c1_edges
@@ -116,3 +117,13 @@ def test_average_c1_candidates_reaches_the_candidates() -> None:
     err_plain = np.linalg.norm(plain.positions[a:b, j] - pos[a:b, j], axis=1).mean()
     err_c1 = np.linalg.norm(c1.positions[a:b, j] - pos[a:b, j], axis=1).mean()
     assert err_c1 < 0.9 * err_plain
+
+
+
+def test_c1_edges_takes_a_bool_only() -> None:
+    from skelfix._errors import ParameterError
+    pos = np.zeros((N, SK.n_joints, 3))
+    pos[40:50, 3] = np.nan
+    m = Motion(positions=pos, time=T, skeleton=SK)
+    with pytest.raises(ParameterError, match="c1_edges"):
+        fill(m, method="linear", c1_edges="yes")

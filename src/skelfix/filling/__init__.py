@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import gap_rule
+from .._errors import check_param
 from .._registry import Registry
 from ..motion import Motion
 from ._base import FillMethod, Gap, gaps
@@ -123,6 +124,7 @@ def fill(
     A method may leave a fillable sample NaN when it cannot estimate it; it is then not marked filled.
     """
     max_gap_s = gap_rule.check_max_gap_s("fill", max_gap_s)
+    check_param("fill", "c1_edges", c1_edges, isinstance(c1_edges, bool), "True or False")
     m = get_method(method, **params)
     pos = motion.positions
     fillable = fillable_mask(pos, motion.time, max_gap_s=max_gap_s)
